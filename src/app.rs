@@ -26,9 +26,10 @@ pub struct RenderOptions {
     pub quiet: bool,
 }
 
-/// Loads the scene named by `path`, or the built-in default scene.
+/// Loads the scene named by `path`, or the built-in default scene, and
+/// prints its warnings on stderr (one `warning:` line each).
 pub fn load_scene(path: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
-    match path {
+    let scene = match path {
         Some(p) => scene::build::load(p, overrides),
         None => scene::build::from_str(
             scene::default::DEFAULT_SCENE,
@@ -36,7 +37,11 @@ pub fn load_scene(path: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
             Path::new("<default scene>"),
             overrides,
         ),
+    }?;
+    for w in &scene.warnings {
+        eprintln!("warning: {}: {w}", scene.file.display());
     }
+    Ok(scene)
 }
 
 /// Runs `f` on a rayon pool of `threads` threads (all cores if `None`).

@@ -40,9 +40,51 @@ pub struct Camera {
     pub height: u32,
 }
 
+/// Smallest angle between the up vector and the line of sight, degrees.
+/// Closer to parallel, the image's roll (the direction of `right`) is set by
+/// rounding: a change of `delta` radians in either vector turns it by about
+/// `delta / sin(angle)`.
+pub const MIN_UP_ANGLE_DEG: f32 = 1.0;
+
+/// Why a camera cannot be placed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CameraError {
+    /// `at == from`: no view direction.
+    NoViewDirection,
+    /// The up vector is zero or not finite.
+    NoUp,
+    /// The up vector is within [`MIN_UP_ANGLE_DEG`] of the line of sight.
+    UpAlongView {
+        /// Angle between up and the line of sight, degrees.
+        angle_deg: f32,
+        /// A world axis across the view, to suggest instead.
+        suggestion: [i32; 3],
+    },
+}
+
+impl std::fmt::Display for CameraError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CameraError::NoViewDirection => {
+                write!(f, "the look-at point equals the camera position")
+            }
+            CameraError::NoUp => write!(f, "the up vector must be a non-zero vector"),
+            CameraError::UpAlongView {
+                angle_deg,
+                suggestion: [x, y, z],
+            } => write!(
+                f,
+                "the up vector is {angle_deg:.3} degrees from the view direction; it must be \
+                 at least {MIN_UP_ANGLE_DEG} degree away, or the image's roll is arbitrary \
+                 (try up = [{x}, {y}, {z}])"
+            ),
+        }
+    }
+}
+
 impl Camera {
-    /// A camera at `from` looking at `at`. Fails if `at == from` or `up` is
-    /// parallel to the view direction.
+    /// A camera at `from` looking at `at`. Fails if `at == from`, if `up` is
+    /// zero, or if `up` is within [`MIN_UP_ANGLE_DEG`] of the line of sight.
     pub fn look_at(
         from: Vec3,
         at: Vec3,
@@ -50,15 +92,33 @@ impl Camera {
         projection: Projection,
         width: u32,
         height: u32,
-    ) -> Result<Self, &'static str> {
+    ) -> Result<Self, CameraError> {
         let forward = (at - from).normalize_or_zero();
-        if forward == Vec3::ZERO {
-            return Err("look-at point equals the camera position");
+        if forward == Vec3::ZERO || !forward.is_finite() {
+            return Err(CameraError::NoViewDirection);
         }
-        let right = forward.cross(up).normalize_or_zero();
-        if right == Vec3::ZERO || !right.is_finite() {
-            return Err("up vector is parallel to the view direction");
+        let up_unit = up.normalize_or_zero();
+        if up_unit == Vec3::ZERO || !up_unit.is_finite() {
+            return Err(CameraError::NoUp);
         }
+        // Angle to the line of sight (either way along it), from the sine.
+        let sin = forward.cross(up_unit).length().min(1.0);
+        let angle_deg = sin.asin().to_degrees();
+        if !(angle_deg >= MIN_UP_ANGLE_DEG) {
+            let a = forward.abs();
+            let suggestion = if a.x <= a.y && a.x <= a.z {
+                [1, 0, 0]
+            } else if a.y <= a.z {
+                [0, 1, 0]
+            } else {
+                [0, 0, 1]
+            };
+            return Err(CameraError::UpAlongView {
+                angle_deg,
+                suggestion,
+            });
+        }
+        let right = forward.cross(up_unit).normalize();
         let up = right.cross(forward);
         Ok(Self {
             position: from,
@@ -126,5 +186,35 @@ mod tests {
         let p = Projection::Orthographic { half_width: 1.0 };
         assert!(Camera::look_at(Vec3::ONE, Vec3::ONE, Vec3::Y, p, 4, 4).is_err());
         assert!(Camera::look_at(Vec3::ZERO, Vec3::Y, Vec3::Y, p, 4, 4).is_err());
+        assert_eq!(
+            Camera::look_at(Vec3::ZERO, Vec3::X, Vec3::ZERO, p, 4, 4).unwrap_err(),
+            CameraError::NoUp
+        );
+    }
+
+    #[test]
+    fn up_vectors_near_the_line_of_sight_are_refused() {
+        let p = Projection::Orthographic { half_width: 1.0 };
+        let down = Vec3::new(0.0, -10.0, 0.0);
+        // 0.5 degrees off the line of sight (looking down, up = +y tilted).
+        let tilt = 0.5f32.to_radians();
+        let up = Vec3::new(tilt.sin(), tilt.cos(), 0.0);
+        match Camera::look_at(Vec3::ZERO, down, up, p, 4, 4).unwrap_err() {
+            CameraError::UpAlongView {
+                angle_deg,
+                suggestion,
+            } => {
+                assert!((angle_deg - 0.5).abs() < 0.01, "{angle_deg}");
+                assert_ne!(suggestion, [0, 1, 0]);
+            }
+            e => panic!("{e}"),
+        }
+        // 2 degrees is accepted, and the frame is orthonormal.
+        let tilt = 2f32.to_radians();
+        let up = Vec3::new(tilt.sin(), tilt.cos(), 0.0);
+        let c = Camera::look_at(Vec3::ZERO, down, up, p, 4, 4).unwrap();
+        assert!(c.right.dot(c.forward).abs() < 1e-6 && c.up.dot(c.forward).abs() < 1e-6);
+        // Anti-parallel counts as parallel.
+        assert!(Camera::look_at(Vec3::ZERO, Vec3::Y, -Vec3::Y, p, 4, 4).is_err());
     }
 }

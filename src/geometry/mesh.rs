@@ -6,6 +6,33 @@ use glam::Vec3;
 
 use super::transform::Transform;
 
+/// The signed volume of a closed mesh ([`Mesh::signed_volume`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SignedVolume {
+    /// Signed enclosed volume, cubic scene units (negative: inside out).
+    pub volume: f64,
+    /// Sum of the magnitudes of the tetrahedron volumes: the scale against
+    /// which `volume` is compared (rounding makes `volume` uncertain by
+    /// about 1e-15 of it).
+    pub magnitude: f64,
+}
+
+impl SignedVolume {
+    /// Relative tolerance below which the volume counts as zero.
+    const TOLERANCE: f64 = 1e-9;
+
+    /// The normals point inward (the volume is clearly negative).
+    pub fn is_inside_out(&self) -> bool {
+        self.volume < -Self::TOLERANCE * self.magnitude
+    }
+
+    /// The mesh encloses no volume (e.g. two copies of a surface glued
+    /// back to back).
+    pub fn is_flat(&self) -> bool {
+        self.volume.abs() <= Self::TOLERANCE * self.magnitude
+    }
+}
+
 /// An indexed triangle mesh.
 ///
 /// Triangles are wound counter-clockwise seen from the side their geometric
@@ -127,6 +154,34 @@ impl Mesh {
             indices,
             name: self.name.clone(),
         }
+    }
+
+    /// The volume enclosed by a closed mesh, signed: positive when the
+    /// geometric normals point outward, negative when the mesh is inside
+    /// out. It is the sum over triangles `(a, b, c)` of the signed volumes
+    /// `det(a - r, b - r, c - r) / 6` of the tetrahedra they span with a
+    /// reference point `r` (divergence theorem); `r` is the centre of the
+    /// bounding box, so that a mesh far from the origin does not lose its
+    /// volume to cancellation, and the sum is taken in `f64`.
+    ///
+    /// Meaningful only for closed meshes ([`Mesh::is_closed`]); cubic scene
+    /// units.
+    pub fn signed_volume(&self) -> SignedVolume {
+        let mut lo = glam::DVec3::splat(f64::INFINITY);
+        let mut hi = glam::DVec3::splat(f64::NEG_INFINITY);
+        for p in &self.positions {
+            lo = lo.min(p.as_dvec3());
+            hi = hi.max(p.as_dvec3());
+        }
+        let r = 0.5 * (lo + hi);
+        let (mut volume, mut magnitude) = (0.0f64, 0.0f64);
+        for &[a, b, c] in &self.indices {
+            let [a, b, c] = [a, b, c].map(|i| self.positions[i as usize].as_dvec3() - r);
+            let term = a.dot(b.cross(c)) / 6.0;
+            volume += term;
+            magnitude += term.abs();
+        }
+        SignedVolume { volume, magnitude }
     }
 
     /// Checks that the mesh is closed and consistently oriented.
@@ -297,6 +352,28 @@ mod tests {
             let ng = (p1 - a).cross(p2 - a);
             assert!(ng.dot((a + p1 + p2) / 3.0 - centre) > 0.0);
         }
+    }
+
+    #[test]
+    fn signed_volume_is_exact_far_from_the_origin_and_flips_inside_out() {
+        let far = Vec3::splat(1.0e6);
+        let b = box_mesh(far, far + Vec3::new(1.0, 2.0, 3.0));
+        let v = b.signed_volume();
+        assert!((v.volume - 6.0).abs() < 1e-9, "{v:?}");
+        assert!(!v.is_inside_out() && !v.is_flat());
+        let mut flipped = b.clone();
+        for t in &mut flipped.indices {
+            t.swap(1, 2);
+        }
+        let v = flipped.signed_volume();
+        assert!((v.volume + 6.0).abs() < 1e-9 && v.is_inside_out(), "{v:?}");
+        let s = uv_sphere(Vec3::new(-3.0e4, 0.0, 0.0), 0.5, 64, 128).signed_volume();
+        let ball = 4.0 / 3.0 * std::f64::consts::PI * 0.125;
+        assert!(s.volume > 0.99 * ball && s.volume < ball, "{s:?}");
+        // A quad glued back to back to its mirror image: closed, no volume.
+        let mut q = quad(Vec3::ZERO, Vec3::X, Vec3::Y);
+        q.indices.extend([[0, 2, 1], [0, 3, 2]]);
+        assert!(q.signed_volume().is_flat());
     }
 
     #[test]

@@ -17,7 +17,7 @@ use std::ops::Range;
 use glam::Vec3;
 
 pub use accel::{Accel, Hit};
-pub use mesh::Mesh;
+pub use mesh::{Mesh, SignedVolume};
 pub use obj::{load_obj, write_obj};
 pub use transform::Transform;
 

@@ -28,7 +28,7 @@ pub use heterogeneous::{Heterogeneous, LocalRay, Placement};
 pub use homogeneous::Homogeneous;
 pub use majorant::{MajorantGrid, MajorantKind};
 pub use rayleigh::{CHANNEL_WAVELENGTHS_NM, rayleigh_sigma_s};
-pub use vol::{VolGrid, read_vol, write_vol};
+pub use vol::{VolGrid, parse_vol, read_vol, write_vol};
 
 use crate::math::{Ray, Rgb, Vec3};
 use crate::phase::PhaseFunction;

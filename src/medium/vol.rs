@@ -92,16 +92,54 @@ pub fn encode_vol(
     Ok(buf)
 }
 
+/// Largest number of values (voxels times channels) a `.vol` file may hold:
+/// 2^28, 1 GiB of `f32` (see `scene::limits`). A larger header is refused
+/// before any data is read.
+pub const MAX_VALUES: u64 = 1 << 28;
+
+/// What the 48-byte header says.
+struct Header {
+    res: [u32; 3],
+    channels: u32,
+    bbox_min: Vec3,
+    bbox_max: Vec3,
+    /// Number of `f32` values that follow.
+    values: usize,
+}
+
 /// Read a `.vol` file. Errors name the file and the problem (OS error, bad
-/// magic, unsupported version or encoding, bad resolution, truncated data).
+/// magic, unsupported version or encoding, bad or too large resolution,
+/// truncated data). The header is checked before the data is read, so a
+/// huge or lying header costs nothing.
 pub fn read_vol(path: impl AsRef<Path>) -> Result<VolGrid, String> {
+    use std::io::Read;
     let path = path.as_ref();
-    let bytes = std::fs::read(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
-    parse_vol(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+    let fail = |e: String| format!("{}: {e}", path.display());
+    let mut file =
+        std::fs::File::open(path).map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let mut head = Vec::with_capacity(HEADER);
+    (&mut file)
+        .take(HEADER as u64)
+        .read_to_end(&mut head)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    let header = parse_header(&head).map_err(fail)?;
+    let mut data = Vec::with_capacity(4 * header.values);
+    (&mut file)
+        .take(4 * header.values as u64)
+        .read_to_end(&mut data)
+        .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
+    head.extend_from_slice(&data);
+    drop(data);
+    finish(&head, header).map_err(fail)
 }
 
 /// Parse the bytes of a `.vol` file (see [`read_vol`]).
 pub fn parse_vol(bytes: &[u8]) -> Result<VolGrid, String> {
+    let header = parse_header(bytes)?;
+    finish(bytes, header)
+}
+
+fn parse_header(bytes: &[u8]) -> Result<Header, String> {
     if bytes.len() < 4 || &bytes[0..3] != b"VOL" {
         return Err("not a Mitsuba .vol grid (bad magic, expected \"VOL\")".into());
     }
@@ -134,34 +172,46 @@ pub fn parse_vol(bytes: &[u8]) -> Result<VolGrid, String> {
             dims
         ));
     }
-    let n = dims
-        .iter()
-        .try_fold(1usize, |acc, &d| acc.checked_mul(d as usize));
-    let Some(n) = n.filter(|&n| n <= (usize::MAX - HEADER) / 4) else {
-        return Err(format!("resolution {:?} is too large", dims));
-    };
-    let expected = HEADER + 4 * n;
+    // At most (2^31)^4 = 2^124: exact in u128.
+    let n: u128 = dims.iter().map(|&d| d as u128).product();
+    if n > MAX_VALUES as u128 {
+        return Err(format!(
+            "resolution {}x{}x{} with {} channel(s) is {n} values; at most {MAX_VALUES} \
+             (1 GiB of float32) are supported",
+            dims[0], dims[1], dims[2], dims[3]
+        ));
+    }
+    Ok(Header {
+        res: [dims[0] as u32, dims[1] as u32, dims[2] as u32],
+        channels: dims[3] as u32,
+        bbox_min: Vec3::new(f32_at(24), f32_at(28), f32_at(32)),
+        bbox_max: Vec3::new(f32_at(36), f32_at(40), f32_at(44)),
+        values: n as usize,
+    })
+}
+
+/// The grid of `bytes` (header included) once its header is read.
+fn finish(bytes: &[u8], h: Header) -> Result<VolGrid, String> {
+    let expected = HEADER + 4 * h.values;
     if bytes.len() < expected {
         return Err(format!(
             "truncated data: {} bytes, expected {expected} for resolution {}x{}x{} with {} channel(s)",
             bytes.len(),
-            dims[0],
-            dims[1],
-            dims[2],
-            dims[3]
+            h.res[0],
+            h.res[1],
+            h.res[2],
+            h.channels
         ));
     }
-    let bbox_min = Vec3::new(f32_at(24), f32_at(28), f32_at(32));
-    let bbox_max = Vec3::new(f32_at(36), f32_at(40), f32_at(44));
     let data = bytes[HEADER..expected]
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
         .collect();
     Ok(VolGrid {
-        res: [dims[0] as u32, dims[1] as u32, dims[2] as u32],
-        channels: dims[3] as u32,
-        bbox_min,
-        bbox_max,
+        res: h.res,
+        channels: h.channels,
+        bbox_min: h.bbox_min,
+        bbox_max: h.bbox_max,
         data,
     })
 }
@@ -197,5 +247,11 @@ mod tests {
         }
         h.resize(48 + 4 * 7, 0);
         assert!(parse_vol(&h).unwrap_err().contains("truncated data"));
+        // A header claiming 2^31 x 2^31 x 2^31 voxels is refused before any read.
+        for o in [8, 12, 16] {
+            h[o..o + 4].copy_from_slice(&i32::MAX.to_le_bytes());
+        }
+        let e = parse_vol(&h).unwrap_err();
+        assert!(e.contains("268435456"), "{e}");
     }
 }

@@ -92,6 +92,17 @@ pub fn plot_polar(
         .to_string_lossy();
     // The extension selects the encoder, so the temporary name ends in .png.
     let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
+    // Create it first: a missing folder or a read-only one is then reported
+    // as the plain I/O error, not as a drawing-backend dump.
+    if let Err(e) = std::fs::File::create(&tmp) {
+        let folder = tmp.parent().filter(|p| !p.as_os_str().is_empty());
+        return Err(match folder {
+            Some(f) if !f.is_dir() => {
+                format!("cannot write: the folder {} does not exist", f.display())
+            }
+            _ => format!("cannot write: {e}"),
+        });
+    }
     let result = draw(phase, samples, seed, &tmp, title)
         .map_err(|e| e.to_string())
         .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));

@@ -2,11 +2,12 @@
 //! error names the file, the key path and the problem.
 
 use super::desc::{
-    CameraDesc, ColorDesc, DepthDesc, LightDesc, MaterialDesc, MeshDesc, ScaleDesc, SceneDesc,
-    ShapeDesc,
+    BoxDesc, CameraDesc, ColorDesc, DepthDesc, DiffuseDesc, DirectionalLightDesc, EmissiveDesc,
+    EnvironmentLightDesc, LightDesc, MaterialDesc, MeshDesc, PointLightDesc, QuadDesc, ScaleDesc,
+    SceneDesc, ShapeDesc, SphereDesc,
 };
-use super::{Scene, Surface};
-use crate::camera::{Camera, Projection};
+use super::{Scene, Surface, limits};
+use crate::camera::{Camera, CameraError, Projection};
 use crate::error::{Error, KeyError, Result};
 use crate::estimator::{FreeFlightEstimator, ResidualControl, TransmittanceEstimator};
 use crate::geometry::{self, Geometry, Mesh, Transform, shapes};
@@ -45,6 +46,75 @@ pub struct Overrides {
     pub resolution: Option<(u32, u32)>,
 }
 
+impl Overrides {
+    /// Checks every flag on its own (ranges, limits, names), before the
+    /// scene file is read. Errors are keyed by the flag (`--step`), so that
+    /// they are reported as command-line errors, not as errors of the file.
+    pub fn validate(&self) -> Result<(), KeyError> {
+        if let Some(spp) = self.spp {
+            limits::count("--spp", spp as i64, 1, limits::MAX_SPP, limits::SPP_WHY)?;
+        }
+        if let Some((w, h)) = self.resolution {
+            limits::image("--resolution", "--resolution", w, h)
+                .map_err(|e| KeyError::new("--resolution", format!("{w},{h}"), e.problem))?;
+        }
+        for (flag, v) in [
+            ("--march-step", self.march_step),
+            ("--step", self.raymarch_step),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0 && (v as f32) > 0.0 && (v as f32).is_finite())
+            {
+                return Err(KeyError::new(
+                    flag,
+                    v,
+                    "must be a finite number > 0 (a length in scene units)",
+                ));
+            }
+        }
+        let names: [(&str, &Option<String>, bool, &str); 4] = [
+            (
+                "--integrator",
+                &self.integrator,
+                self.integrator
+                    .as_deref()
+                    .is_none_or(|n| IntegratorKind::from_name(n).is_some()),
+                "volpath, path or raymarch",
+            ),
+            (
+                "--free-flight",
+                &self.free_flight,
+                self.free_flight
+                    .as_deref()
+                    .is_none_or(|n| FreeFlightEstimator::from_name(n).is_some()),
+                "delta or spectral",
+            ),
+            (
+                "--transmittance",
+                &self.transmittance,
+                self.transmittance.as_deref().is_none_or(|n| {
+                    TransmittanceEstimator::from_name(n, 1.0, ResidualControl::Mean).is_some()
+                }),
+                "closed-form, delta, ratio, residual-ratio, ray-march or unbiased-ray-march",
+            ),
+            (
+                "--rule",
+                &self.raymarch_rule,
+                self.raymarch_rule
+                    .as_deref()
+                    .is_none_or(|n| QuadratureRule::from_name(n).is_some()),
+                "left, midpoint or trapezoid",
+            ),
+        ];
+        for (flag, value, ok, accepted) in names {
+            if !ok && let Some(v) = value {
+                return Err(KeyError::new(flag, v, format!("expected {accepted}")));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Reads, parses and builds the scene file at `path`.
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Scene> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
@@ -59,11 +129,27 @@ pub fn load(path: &Path, overrides: &Overrides) -> Result<Scene> {
 /// against `dir`, and errors name `file`.
 pub fn from_str(text: &str, dir: &Path, file: &Path, overrides: &Overrides) -> Result<Scene> {
     let start = Instant::now();
+    overrides.validate().map_err(flag_error)?;
     let desc = parse(text, file)?;
-    let mut scene = build(&desc, dir, overrides).map_err(|e| Error::key(file, e))?;
+    let mut scene = build(&desc, dir, overrides).map_err(|e| {
+        if e.key.starts_with("--") {
+            flag_error(e)
+        } else {
+            locate_key_error(text, file, e)
+        }
+    })?;
     scene.file = file.to_path_buf();
+    scene.warnings = lint::warnings(&desc, &scene)
+        .iter()
+        .map(|w| with_line(text, w))
+        .collect();
     scene.setup_time_s = start.elapsed().as_secs_f64();
     Ok(scene)
+}
+
+/// A check that failed on a command-line flag: `--step 0: must be > 0`.
+fn flag_error(e: KeyError) -> Error {
+    Error::Usage(format!("{} {}: {}", e.key, e.value, e.problem))
 }
 
 /// Parses scene text into its description. Unknown keys and wrong types are
@@ -72,36 +158,9 @@ pub fn parse(text: &str, file: &Path) -> Result<SceneDesc> {
     parse_toml(text, file)
 }
 
-/// Parses any TOML document into `T`, reporting the key path of a failure
-/// (used for scene and study files alike).
-pub fn parse_toml<T: serde::de::DeserializeOwned>(text: &str, file: &Path) -> Result<T> {
-    let fail = |message: String| Error::File {
-        file: file.to_path_buf(),
-        message,
-    };
-    let de = toml::Deserializer::parse(text).map_err(|e| fail(toml_message(text, &e)))?;
-    serde_path_to_error::deserialize(de).map_err(|e| {
-        let path = e.path().to_string();
-        let inner = e.into_inner();
-        let msg = toml_message(text, &inner);
-        if path.is_empty() || path == "." {
-            fail(msg)
-        } else {
-            fail(format!("{path}: {msg}"))
-        }
-    })
-}
-
-fn toml_message(text: &str, e: &toml::de::Error) -> String {
-    let msg = e.message().trim().to_string();
-    match e.span() {
-        Some(span) => {
-            let line = text[..span.start.min(text.len())].matches('\n').count() + 1;
-            format!("{msg} (line {line})")
-        }
-        None => msg,
-    }
-}
+use super::lint;
+pub use super::parse::parse_toml;
+use super::parse::{locate_key_error, with_line};
 
 fn finite(key: &str, v: f64) -> Result<f32, KeyError> {
     if v.is_finite() && (v as f32).is_finite() {
@@ -157,27 +216,21 @@ fn positive(key: &str, v: f64) -> Result<f32, KeyError> {
 /// overrides applied. Errors name the scene key (or the flag).
 pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyError> {
     let r = &desc.render;
+    ov.validate()?;
+    let side = "pixels per side";
     let (width, height) = match ov.resolution {
         Some(wh) => wh,
-        None => (
-            count("render.width", r.width, 1)?,
-            count("render.height", r.height, 1)?,
-        ),
+        None => {
+            let w = limits::count("render.width", r.width, 1, limits::MAX_IMAGE_SIDE, side)?;
+            let h = limits::count("render.height", r.height, 1, limits::MAX_IMAGE_SIDE, side)?;
+            limits::image("render.width", "render.height", w, h)?;
+            (w, h)
+        }
     };
-    if width == 0 || height == 0 {
-        return Err(KeyError::new(
-            "--resolution",
-            format!("{width},{height}"),
-            "must be >= 1",
-        ));
-    }
     let spp = match ov.spp {
         Some(s) => s,
-        None => count("render.spp", r.spp, 1)?,
+        None => limits::count("render.spp", r.spp, 1, limits::MAX_SPP, limits::SPP_WHY)?,
     };
-    if spp == 0 {
-        return Err(KeyError::new("--spp", 0, "must be >= 1"));
-    }
     let seed = match ov.seed {
         Some(s) => s,
         None => {
@@ -294,17 +347,86 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
     })
 }
 
+/// The ray marcher's quadrature sizes against their [`limits`].
+fn check_raymarch_counts(m: &RayMarchSettings) -> Result<(), KeyError> {
+    for (key, v, max, why) in [
+        (
+            "raymarch.subpixels",
+            m.subpixels,
+            limits::MAX_SUBPIXELS,
+            "subpixels^2 rays per pixel",
+        ),
+        (
+            "raymarch.light_points",
+            m.light_points,
+            limits::MAX_LIGHT_POINTS,
+            "light_points^2 shadow rays per light triangle at every step",
+        ),
+        (
+            "raymarch.environment_directions",
+            m.environment_directions,
+            limits::MAX_ENVIRONMENT_DIRECTIONS,
+            "shadow rays toward the environment at every step",
+        ),
+    ] {
+        if v > max {
+            return Err(KeyError::new(
+                key,
+                v,
+                format!("must be at most {max} ({why})"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// March steps against the size of the scene (see [`limits::step`]): the
+/// ray-march transmittance step when that estimator is used, the ray
+/// marcher's step when it is the integrator.
+fn check_steps(scene: &Scene, ov: &Overrides) -> Result<(), KeyError> {
+    let mut lo = Vec3::splat(f32::INFINITY);
+    let mut hi = Vec3::splat(f32::NEG_INFINITY);
+    let boxes = scene
+        .geometry
+        .bounds()
+        .into_iter()
+        .chain(scene.media.iter().filter_map(|m| m.bounds()));
+    for (a, b) in boxes {
+        lo = lo.min(a);
+        hi = hi.max(b);
+    }
+    let diagonal = (hi - lo).length();
+    let s = &scene.settings;
+    if let TransmittanceEstimator::RayMarching { step } = s.transmittance {
+        let key = if ov.march_step.is_some() {
+            "--march-step"
+        } else {
+            "render.march_step"
+        };
+        limits::step(key, step, diagonal)?;
+    }
+    if s.integrator == IntegratorKind::RayMarch {
+        let key = if ov.raymarch_step.is_some() {
+            "--step"
+        } else {
+            "raymarch.step"
+        };
+        limits::step(key, s.raymarch.step, diagonal)?;
+    }
+    Ok(())
+}
+
 fn material(key: &str, m: &MaterialDesc) -> Result<Material, KeyError> {
     Ok(match m {
-        MaterialDesc::Diffuse { albedo } => Material::Diffuse {
+        MaterialDesc::Diffuse(DiffuseDesc { albedo }) => Material::Diffuse {
             albedo: color(&format!("{key}.albedo"), albedo, Some(1.0))?,
         },
-        MaterialDesc::Null => Material::Null,
-        MaterialDesc::Emissive {
+        MaterialDesc::Null(_) => Material::Null,
+        MaterialDesc::Emissive(EmissiveDesc {
             radiance,
             albedo,
             two_sided,
-        } => Material::Emissive {
+        }) => Material::Emissive {
             radiance: color(&format!("{key}.radiance"), radiance, None)?,
             albedo: match albedo {
                 Some(a) => color(&format!("{key}.albedo"), a, Some(1.0))?,
@@ -338,7 +460,7 @@ fn transform(key: &str, m: &MeshDesc) -> Result<Transform, KeyError> {
 
 fn shape_mesh(key: &str, s: &ShapeDesc) -> Result<Mesh, KeyError> {
     Ok(match s {
-        ShapeDesc::Box { min, max } => {
+        ShapeDesc::Box(BoxDesc { min, max }) => {
             let lo = vec3(&format!("{key}.min"), *min)?;
             let hi = vec3(&format!("{key}.max"), *max)?;
             if !(lo.cmplt(hi).all()) {
@@ -350,17 +472,24 @@ fn shape_mesh(key: &str, s: &ShapeDesc) -> Result<Mesh, KeyError> {
             }
             shapes::box_mesh(lo, hi)
         }
-        ShapeDesc::Sphere {
+        ShapeDesc::Sphere(SphereDesc {
             center,
             radius,
             rings,
-        } => {
+        }) => {
             let c = vec3(&format!("{key}.center"), *center)?;
             let r = positive(&format!("{key}.radius"), *radius)?;
-            let n = count(&format!("{key}.rings"), *rings, 3)?;
+            let n = limits::count(
+                &format!("{key}.rings"),
+                *rings,
+                3,
+                limits::MAX_SPHERE_RINGS,
+                "a sphere of 1024 rings has 4.2 million triangles and a silhouette within \
+                 1.2e-6 of its radius",
+            )?;
             shapes::uv_sphere(c, r, n, 2 * n)
         }
-        ShapeDesc::Quad { corner, u, v } => {
+        ShapeDesc::Quad(QuadDesc { corner, u, v }) => {
             let c = vec3(&format!("{key}.corner"), *corner)?;
             let eu = vec3(&format!("{key}.u"), *u)?;
             let ev = vec3(&format!("{key}.v"), *v)?;
@@ -426,9 +555,36 @@ fn medium_ref(
     }
 }
 
+/// A closed medium boundary must face outward: its `interior` is the side
+/// its normals point away from, so an inside-out mesh would put the
+/// interior medium everywhere outside it (and the camera check would then
+/// ask for the wrong `camera.medium`).
+fn check_orientation(key: &str, m: &MeshDesc, mesh: &Mesh) -> Result<(), KeyError> {
+    let v = mesh.signed_volume();
+    if !v.is_inside_out() {
+        return Ok(());
+    }
+    let (k, value) = match &m.file {
+        Some(f) => (format!("{key}.file"), format!("\"{f}\"")),
+        None => (format!("{key}.shape"), String::new()),
+    };
+    Err(KeyError::new(
+        k,
+        value,
+        format!(
+            "this medium boundary is inside out: its triangles' normals point inward \
+             (enclosed volume {:.4e} < 0), so its interior medium would fill everything \
+             outside it. Reverse the winding of its faces (flip the normals in the modeller \
+             that wrote it); a medium around a mesh is its `exterior`",
+            v.volume
+        ),
+    ))
+}
+
 /// Builds the runtime scene. `dir` resolves relative paths.
 pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyError> {
     let settings = settings(desc, ov)?;
+    check_raymarch_counts(&settings.raymarch)?;
 
     // Media.
     let mut media = Vec::new();
@@ -510,6 +666,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
                     format!("a medium boundary must be a closed mesh: {e}"),
                 )
             })?;
+            check_orientation(&key, m, &mesh)?;
         }
         surfaces.push(Surface {
             name: label,
@@ -542,17 +699,17 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     for (i, l) in desc.lights.iter().enumerate() {
         let key = format!("lights[{i}]");
         lights.push(match l {
-            LightDesc::Point {
+            LightDesc::Point(PointLightDesc {
                 position,
                 intensity,
-            } => Light::Point {
+            }) => Light::Point {
                 position: vec3(&format!("{key}.position"), *position)?,
                 intensity: color(&format!("{key}.intensity"), intensity, None)?,
             },
-            LightDesc::Directional {
+            LightDesc::Directional(DirectionalLightDesc {
                 direction,
                 irradiance,
-            } => {
+            }) => {
                 let d = vec3(&format!("{key}.direction"), *direction)?;
                 if d.length_squared() == 0.0 {
                     return Err(KeyError::new(
@@ -566,7 +723,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
                     irradiance: color(&format!("{key}.irradiance"), irradiance, None)?,
                 }
             }
-            LightDesc::Environment { radiance } => {
+            LightDesc::Environment(EnvironmentLightDesc { radiance }) => {
                 environments += 1;
                 if environments > 1 {
                     return Err(KeyError::new(
@@ -595,8 +752,10 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         media,
         medium_names,
         setup_time_s: 0.0,
+        warnings: Vec::new(),
     };
     check_camera_medium(&scene)?;
+    check_steps(&scene, ov)?;
     Ok(scene)
 }
 
@@ -647,8 +806,17 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
     let from = vec3("camera.from", c.from)?;
     let at = vec3("camera.at", c.at)?;
     let up = vec3("camera.up", c.up)?;
-    Camera::look_at(from, at, up, projection, s.width, s.height)
-        .map_err(|e| KeyError::new("camera", "", e))
+    let show = |v: [f64; 3]| format!("[{}, {}, {}]", v[0], v[1], v[2]);
+    Camera::look_at(from, at, up, projection, s.width, s.height).map_err(|e| match e {
+        CameraError::NoViewDirection => KeyError::new(
+            "camera.at",
+            show(c.at),
+            "equals camera.from; the camera must look at another point",
+        ),
+        CameraError::NoUp | CameraError::UpAlongView { .. } => {
+            KeyError::new("camera.up", show(c.up), e.to_string())
+        }
+    })
 }
 
 /// Checks that the camera's declared medium agrees with the medium

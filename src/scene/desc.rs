@@ -4,8 +4,10 @@
 //!
 //! The format is documented key by key in `docs/SCENES.md`.
 
+pub use super::de::NoKeys;
+use super::de::{self, IntegerOrWord, OneOrThree, Variant};
 use super::medium_desc::MediumDesc;
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 use std::collections::BTreeMap;
 
 /// A whole scene file.
@@ -36,8 +38,7 @@ pub struct SceneDesc {
 }
 
 /// `max_depth`: a number of scattering events, or `"unlimited"`.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DepthDesc {
     /// At most this many real scattering events (surface or medium).
     Count(i64),
@@ -46,11 +47,25 @@ pub enum DepthDesc {
 }
 
 /// The only word accepted for `max_depth`.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(rename_all = "lowercase")]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum UnlimitedWord {
     /// No depth limit.
     Unlimited,
+}
+
+impl<'de> Deserialize<'de> for DepthDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(
+            match IntegerOrWord::deserialize_expecting(
+                d,
+                &["unlimited"],
+                "an integer >= 0 or \"unlimited\"",
+            )? {
+                IntegerOrWord::Integer(n) => DepthDesc::Count(n),
+                IntegerOrWord::Word(_) => DepthDesc::Word(UnlimitedWord::Unlimited),
+            },
+        )
+    }
 }
 
 /// `[render]`. Every key is optional.
@@ -176,33 +191,54 @@ fn default_up() -> [f64; 3] {
     [0.0, 1.0, 0.0]
 }
 
-/// `[materials.NAME]`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
+/// `[materials.NAME]`, chosen by its `type` key.
+#[derive(Clone, Debug)]
 pub enum MaterialDesc {
-    /// Lambertian reflector.
-    Diffuse {
-        /// Reflectance in [0, 1] per channel (scalar or RGB).
-        albedo: ColorDesc,
-    },
-    /// Index-matched boundary that only marks where media begin and end.
-    Null,
-    /// Area light: emits `radiance` from its front side (or both sides).
-    Emissive {
-        /// Emitted radiance (scalar or RGB), >= 0.
-        radiance: ColorDesc,
-        /// Reflectance of the emitter's surface; default 0.
-        #[serde(default)]
-        albedo: Option<ColorDesc>,
-        /// Emit from both sides; default false (the side the normal points to).
-        #[serde(default)]
-        two_sided: bool,
-    },
+    /// `type = "diffuse"`: Lambertian reflector.
+    Diffuse(DiffuseDesc),
+    /// `type = "null"`: index-matched boundary that only marks where media
+    /// begin and end.
+    Null(NoKeys),
+    /// `type = "emissive"`: area light, emits `radiance` from its front side
+    /// (or both sides).
+    Emissive(EmissiveDesc),
+}
+
+impl<'de> Deserialize<'de> for MaterialDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<MaterialDesc>] = &[
+            (&["diffuse"], |t| de::fields(t).map(MaterialDesc::Diffuse)),
+            (&["emissive"], |t| de::fields(t).map(MaterialDesc::Emissive)),
+            (&["null"], |t| de::fields(t).map(MaterialDesc::Null)),
+        ];
+        de::tagged(d, "material", VARIANTS)
+    }
+}
+
+/// `type = "diffuse"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiffuseDesc {
+    /// Reflectance in [0, 1] per channel (scalar or RGB).
+    pub albedo: ColorDesc,
+}
+
+/// `type = "emissive"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EmissiveDesc {
+    /// Emitted radiance (scalar or RGB), >= 0.
+    pub radiance: ColorDesc,
+    /// Reflectance of the emitter's surface; default 0.
+    #[serde(default)]
+    pub albedo: Option<ColorDesc>,
+    /// Emit from both sides; default false (the side the normal points to).
+    #[serde(default)]
+    pub two_sided: bool,
 }
 
 /// A colour or coefficient: a scalar (grey) or `[r, g, b]`.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ColorDesc {
     /// Same value in all three channels.
     Grey(f64),
@@ -228,14 +264,41 @@ impl ColorDesc {
     }
 }
 
+impl<'de> Deserialize<'de> for ColorDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(
+            match OneOrThree::deserialize_expecting(
+                d,
+                "a number or an [r, g, b] array of three numbers",
+            )? {
+                OneOrThree::One(v) => ColorDesc::Grey(v),
+                OneOrThree::Three(c) => ColorDesc::Rgb(c),
+            },
+        )
+    }
+}
+
 /// `scale` in a transform: uniform or per axis.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
-#[serde(untagged)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ScaleDesc {
     /// Uniform scale.
     Uniform(f64),
     /// Per-axis scale.
     Axes([f64; 3]),
+}
+
+impl<'de> Deserialize<'de> for ScaleDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Ok(
+            match OneOrThree::deserialize_expecting(
+                d,
+                "a number or an [x, y, z] array of three numbers",
+            )? {
+                OneOrThree::One(v) => ScaleDesc::Uniform(v),
+                OneOrThree::Three(c) => ScaleDesc::Axes(c),
+            },
+        )
+    }
 }
 
 /// `transform = { translate, rotate, scale }`.
@@ -260,36 +323,62 @@ impl Default for TransformDesc {
     }
 }
 
-/// A built-in shape, usable instead of an OBJ file.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
+/// A built-in shape, usable instead of an OBJ file, chosen by its `type` key.
+#[derive(Clone, Debug)]
 pub enum ShapeDesc {
-    /// Axis-aligned box (12 triangles, outward normals, closed).
-    Box {
-        /// Minimum corner.
-        min: [f64; 3],
-        /// Maximum corner.
-        max: [f64; 3],
-    },
-    /// UV sphere (closed, outward normals).
-    Sphere {
-        /// Centre.
-        center: [f64; 3],
-        /// Radius, > 0.
-        radius: f64,
-        /// Subdivision in latitude; default 32.
-        #[serde(default = "default_rings")]
-        rings: i64,
-    },
-    /// Parallelogram `corner + s u + t v`, s, t in [0, 1]; normal along `u x v`.
-    Quad {
-        /// A corner.
-        corner: [f64; 3],
-        /// First edge.
-        u: [f64; 3],
-        /// Second edge.
-        v: [f64; 3],
-    },
+    /// `type = "box"`: axis-aligned box (12 triangles, outward normals, closed).
+    Box(BoxDesc),
+    /// `type = "sphere"`: UV sphere (closed, outward normals).
+    Sphere(SphereDesc),
+    /// `type = "quad"`: parallelogram `corner + s u + t v`, s, t in [0, 1];
+    /// normal along `u x v`.
+    Quad(QuadDesc),
+}
+
+impl<'de> Deserialize<'de> for ShapeDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<ShapeDesc>] = &[
+            (&["box"], |t| de::fields(t).map(ShapeDesc::Box)),
+            (&["sphere"], |t| de::fields(t).map(ShapeDesc::Sphere)),
+            (&["quad"], |t| de::fields(t).map(ShapeDesc::Quad)),
+        ];
+        de::tagged(d, "shape", VARIANTS)
+    }
+}
+
+/// `type = "box"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoxDesc {
+    /// Minimum corner.
+    pub min: [f64; 3],
+    /// Maximum corner.
+    pub max: [f64; 3],
+}
+
+/// `type = "sphere"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SphereDesc {
+    /// Centre.
+    pub center: [f64; 3],
+    /// Radius, > 0.
+    pub radius: f64,
+    /// Bands of latitude (twice as many segments of longitude); default 32.
+    #[serde(default = "default_rings")]
+    pub rings: i64,
+}
+
+/// `type = "quad"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QuadDesc {
+    /// A corner.
+    pub corner: [f64; 3],
+    /// First edge.
+    pub u: [f64; 3],
+    /// Second edge.
+    pub v: [f64; 3],
 }
 
 fn default_rings() -> i64 {
@@ -316,27 +405,57 @@ pub struct MeshDesc {
     pub exterior: Option<String>,
 }
 
-/// `[[lights]]`.
-#[derive(Clone, Debug, Deserialize)]
-#[serde(deny_unknown_fields, tag = "type", rename_all = "lowercase")]
+/// `[[lights]]`, chosen by its `type` key.
+#[derive(Clone, Debug)]
 pub enum LightDesc {
-    /// Isotropic point light.
-    Point {
-        /// Position.
-        position: [f64; 3],
-        /// Radiant intensity (power per steradian), >= 0.
-        intensity: ColorDesc,
-    },
-    /// Collimated light from infinitely far away.
-    Directional {
-        /// Direction in which the light travels (need not be unit length).
-        direction: [f64; 3],
-        /// Irradiance on a surface perpendicular to the beam, >= 0.
-        irradiance: ColorDesc,
-    },
-    /// Constant radiance arriving from every direction not blocked by geometry.
-    Environment {
-        /// Radiance, >= 0.
-        radiance: ColorDesc,
-    },
+    /// `type = "point"`: isotropic point light.
+    Point(PointLightDesc),
+    /// `type = "directional"`: collimated light from infinitely far away.
+    Directional(DirectionalLightDesc),
+    /// `type = "environment"`: constant radiance arriving from every
+    /// direction not blocked by geometry.
+    Environment(EnvironmentLightDesc),
+}
+
+impl<'de> Deserialize<'de> for LightDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<LightDesc>] = &[
+            (&["point"], |t| de::fields(t).map(LightDesc::Point)),
+            (&["directional"], |t| {
+                de::fields(t).map(LightDesc::Directional)
+            }),
+            (&["environment"], |t| {
+                de::fields(t).map(LightDesc::Environment)
+            }),
+        ];
+        de::tagged(d, "light", VARIANTS)
+    }
+}
+
+/// `type = "point"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointLightDesc {
+    /// Position.
+    pub position: [f64; 3],
+    /// Radiant intensity (power per steradian), >= 0.
+    pub intensity: ColorDesc,
+}
+
+/// `type = "directional"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DirectionalLightDesc {
+    /// Direction in which the light travels (need not be unit length).
+    pub direction: [f64; 3],
+    /// Irradiance on a surface perpendicular to the beam, >= 0.
+    pub irradiance: ColorDesc,
+}
+
+/// `type = "environment"`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EnvironmentLightDesc {
+    /// Radiance, >= 0.
+    pub radiance: ColorDesc,
 }

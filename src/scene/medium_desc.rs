@@ -28,14 +28,15 @@ use crate::medium::{
     MediumParams, Noise, Placement, Ramp, VoxelGrid, rayleigh_sigma_s, read_vol,
 };
 use crate::phase::PhaseFunction;
+use crate::scene::de::{self, NoKeys, OneOrThree, Variant};
+use crate::scene::limits;
 use crate::scene::phase_desc::PhaseDesc;
 use glam::{Affine3A, Quat};
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 use std::path::Path;
 
 /// A scalar (grey) or an `[r, g, b]` triple.
-#[derive(Deserialize, Clone, Copy, Debug, PartialEq)]
-#[serde(untagged)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ScalarOrRgb {
     /// The same value on every channel.
     Scalar(f32),
@@ -53,6 +54,21 @@ impl ScalarOrRgb {
     }
 }
 
+impl<'de> Deserialize<'de> for ScalarOrRgb {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // Values beyond f32 become infinite and are refused by the checks.
+        Ok(
+            match OneOrThree::deserialize_expecting(
+                d,
+                "a number or an [r, g, b] array of three numbers",
+            )? {
+                OneOrThree::One(v) => ScalarOrRgb::Scalar(v as f32),
+                OneOrThree::Three(c) => ScalarOrRgb::Rgb(c.map(|x| x as f32)),
+            },
+        )
+    }
+}
+
 impl std::fmt::Display for ScalarOrRgb {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
@@ -62,14 +78,27 @@ impl std::fmt::Display for ScalarOrRgb {
     }
 }
 
-/// One `[media.NAME]` table.
-#[derive(Deserialize, Clone, Debug)]
-#[serde(tag = "type", rename_all = "kebab-case")]
+/// One `[media.NAME]` table, chosen by its `type` key.
+#[derive(Clone, Debug)]
 pub enum MediumDesc {
     /// `type = "homogeneous"`.
     Homogeneous(HomogeneousDesc),
     /// `type = "heterogeneous"`.
     Heterogeneous(HeterogeneousDesc),
+}
+
+impl<'de> Deserialize<'de> for MediumDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<MediumDesc>] = &[
+            (&["homogeneous"], |t| {
+                de::fields(t).map(MediumDesc::Homogeneous)
+            }),
+            (&["heterogeneous"], |t| {
+                de::fields(t).map(MediumDesc::Heterogeneous)
+            }),
+        ];
+        de::tagged(d, "medium", VARIANTS)
+    }
 }
 
 /// Rayleigh scattering: `sigma_s` at a reference wavelength, RGB derived by lambda^-4.
@@ -160,58 +189,101 @@ pub struct TransformDesc {
     pub scale: Option<ScalarOrRgb>,
 }
 
-/// The density field of a heterogeneous medium. Positions and lengths of the
-/// procedural fields are in medium space (the space of `bounds`, which is the
-/// world unless a `transform` is given).
-#[derive(Deserialize, Clone, Debug)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+/// The density field of a heterogeneous medium, chosen by its `type` key.
+/// Positions and lengths of the procedural fields are in medium space (the
+/// space of `bounds`, which is the world unless a `transform` is given).
+#[derive(Clone, Debug)]
 pub enum DensityDesc {
-    /// A Mitsuba 3 `.vol` file (1 channel, float32), relative to the scene file.
-    Vol {
-        /// Path.
-        file: String,
-    },
-    /// An inline grid, x fastest.
-    Grid {
-        /// Resolution (x, y, z), each >= 1.
-        resolution: [u32; 3],
-        /// `x * y * z` values >= 0.
-        data: Vec<f32>,
-    },
-    /// A linear ramp from `start` (value `start_value`) to `end` (`end_value`), clamped beyond.
-    Ramp {
-        /// Medium-space point where the density is `start_value`.
-        start: [f32; 3],
-        /// Medium-space point where the density is `end_value` (!= start).
-        end: [f32; 3],
-        /// Density at `start`, >= 0.
-        start_value: f32,
-        /// Density at `end`, >= 0.
-        end_value: f32,
-    },
-    /// A sum of Gaussian blobs.
-    Blobs {
-        /// The blobs (at least one).
-        blobs: Vec<BlobDesc>,
-    },
-    /// Smooth value noise.
-    Noise {
-        /// Mean density, >= 0.
-        base: f32,
-        /// Variation amplitude, >= 0.
-        amplitude: f32,
-        /// Lattice cells per medium-space unit, > 0; default 4.
-        frequency: Option<f32>,
-        /// Octaves, 1..=8; default 3.
-        octaves: Option<u32>,
-        /// Hash seed; default 0.
-        seed: Option<u32>,
-    },
-    /// A constant density.
-    Constant {
-        /// Density, >= 0.
-        value: f32,
-    },
+    /// `type = "vol"`: a Mitsuba 3 `.vol` file (1 channel, float32).
+    Vol(VolDesc),
+    /// `type = "grid"`: an inline grid, x fastest.
+    Grid(GridDesc),
+    /// `type = "ramp"`: a linear ramp, clamped beyond its ends.
+    Ramp(RampDesc),
+    /// `type = "blobs"`: a sum of Gaussian blobs.
+    Blobs(BlobsDesc),
+    /// `type = "noise"`: smooth value noise.
+    Noise(NoiseDesc),
+    /// `type = "constant"`: a constant density.
+    Constant(ConstantDesc),
+}
+
+impl<'de> Deserialize<'de> for DensityDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<DensityDesc>] = &[
+            (&["vol"], |t| de::fields(t).map(DensityDesc::Vol)),
+            (&["grid"], |t| de::fields(t).map(DensityDesc::Grid)),
+            (&["ramp"], |t| de::fields(t).map(DensityDesc::Ramp)),
+            (&["blobs"], |t| de::fields(t).map(DensityDesc::Blobs)),
+            (&["noise"], |t| de::fields(t).map(DensityDesc::Noise)),
+            (&["constant"], |t| de::fields(t).map(DensityDesc::Constant)),
+        ];
+        de::tagged(d, "density", VARIANTS)
+    }
+}
+
+/// `type = "vol"`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct VolDesc {
+    /// Path, relative to the scene file.
+    pub file: String,
+}
+
+/// `type = "grid"`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct GridDesc {
+    /// Resolution (x, y, z), each >= 1.
+    pub resolution: [u32; 3],
+    /// `x * y * z` values >= 0.
+    pub data: Vec<f32>,
+}
+
+/// `type = "ramp"`: from `start` (value `start_value`) to `end` (`end_value`).
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct RampDesc {
+    /// Medium-space point where the density is `start_value`.
+    pub start: [f32; 3],
+    /// Medium-space point where the density is `end_value` (!= start).
+    pub end: [f32; 3],
+    /// Density at `start`, >= 0.
+    pub start_value: f32,
+    /// Density at `end`, >= 0.
+    pub end_value: f32,
+}
+
+/// `type = "blobs"`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct BlobsDesc {
+    /// The blobs (at least one).
+    pub blobs: Vec<BlobDesc>,
+}
+
+/// `type = "noise"`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseDesc {
+    /// Mean density, >= 0.
+    pub base: f32,
+    /// Variation amplitude, >= 0.
+    pub amplitude: f32,
+    /// Lattice cells per medium-space unit, > 0; default 4.
+    pub frequency: Option<f32>,
+    /// Octaves, 1..=8; default 3.
+    pub octaves: Option<u32>,
+    /// Hash seed; default 0.
+    pub seed: Option<u32>,
+}
+
+/// `type = "constant"`.
+#[derive(Deserialize, Clone, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct ConstantDesc {
+    /// Density, >= 0.
+    pub value: f32,
 }
 
 /// One Gaussian blob.
@@ -226,18 +298,31 @@ pub struct BlobDesc {
     pub amplitude: f32,
 }
 
-/// The majorant of a heterogeneous medium.
-#[derive(Deserialize, Clone, Copy, Debug)]
-#[serde(tag = "type", rename_all = "kebab-case", deny_unknown_fields)]
+/// The majorant of a heterogeneous medium, chosen by its `type` key.
+#[derive(Clone, Copy, Debug)]
 pub enum MajorantDesc {
-    /// A grid of `resolution`^3 cells.
-    Grid {
-        /// Cells per axis, 1..=256; default 16.
-        resolution: Option<u32>,
-    },
-    /// One global majorant. (An empty struct variant, so that unknown keys
-    /// are rejected: serde ignores them on unit variants.)
-    Global {},
+    /// `type = "grid"`: a grid of `resolution`^3 cells.
+    Grid(MajorantGridDesc),
+    /// `type = "global"`: one global majorant.
+    Global(NoKeys),
+}
+
+impl<'de> Deserialize<'de> for MajorantDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<MajorantDesc>] = &[
+            (&["grid"], |t| de::fields(t).map(MajorantDesc::Grid)),
+            (&["global"], |t| de::fields(t).map(MajorantDesc::Global)),
+        ];
+        de::tagged(d, "majorant", VARIANTS)
+    }
+}
+
+/// `type = "grid"` majorant.
+#[derive(Deserialize, Clone, Copy, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct MajorantGridDesc {
+    /// Cells per axis, 1..=256; default 16.
+    pub resolution: Option<u32>,
 }
 
 type R<T> = Result<T, KeyError>;
@@ -451,14 +536,17 @@ impl HeterogeneousDesc {
         }
         let kind = match self.majorant {
             None => MajorantKind::default(),
-            Some(MajorantDesc::Global {}) => MajorantKind::Global,
-            Some(MajorantDesc::Grid { resolution }) => {
+            Some(MajorantDesc::Global(_)) => MajorantKind::Global,
+            Some(MajorantDesc::Grid(MajorantGridDesc { resolution })) => {
                 let r = resolution.unwrap_or(16);
-                if !(1..=256).contains(&r) {
+                if !(1..=limits::MAX_MAJORANT_RESOLUTION).contains(&r) {
                     return Err(KeyError::new(
                         k("majorant.resolution"),
                         r,
-                        "must be in 1..=256",
+                        format!(
+                            "must be in 1..={} (cells per axis; 256^3 cells take 64 MiB)",
+                            limits::MAX_MAJORANT_RESOLUTION
+                        ),
                     ));
                 }
                 MajorantKind::Grid { resolution: r }
@@ -519,7 +607,7 @@ impl DensityDesc {
             })
         };
         Ok(match self {
-            DensityDesc::Vol { file } => {
+            DensityDesc::Vol(VolDesc { file }) => {
                 let path = scene_dir.join(file);
                 let g = read_vol(&path).map_err(|e| KeyError::new(k("file"), file, e))?;
                 if g.channels != 1 {
@@ -554,18 +642,29 @@ impl DensityDesc {
                 })?;
                 (Density::Grid(grid), (min, max))
             }
-            DensityDesc::Grid { resolution, data } => {
+            DensityDesc::Grid(GridDesc { resolution, data }) => {
                 let b = need()?;
+                let n: u128 = resolution.iter().map(|&r| r as u128).product();
+                if n > limits::MAX_GRID_VALUES as u128 {
+                    return Err(KeyError::new(
+                        k("resolution"),
+                        format!("[{}, {}, {}]", resolution[0], resolution[1], resolution[2]),
+                        format!(
+                            "{n} voxels; at most {} are allowed (1 GiB of float32)",
+                            limits::MAX_GRID_VALUES
+                        ),
+                    ));
+                }
                 let grid = VoxelGrid::new(*resolution, data.clone())
                     .map_err(|e| KeyError::new(k("data"), "", e))?;
                 (Density::Grid(grid), b)
             }
-            DensityDesc::Ramp {
+            DensityDesc::Ramp(RampDesc {
                 start,
                 end,
                 start_value,
                 end_value,
-            } => {
+            }) => {
                 let (min, max) = need()?;
                 let s = vec3_finite(&k("start"), *start)?;
                 let e = vec3_finite(&k("end"), *end)?;
@@ -583,10 +682,22 @@ impl DensityDesc {
                     (min, max),
                 )
             }
-            DensityDesc::Blobs { blobs } => {
+            DensityDesc::Blobs(BlobsDesc { blobs }) => {
                 let (min, max) = need()?;
                 if blobs.is_empty() {
                     return Err(KeyError::new(k("blobs"), "[]", "needs at least one blob"));
+                }
+                if blobs.len() > limits::MAX_BLOBS {
+                    return Err(KeyError::new(
+                        k("blobs"),
+                        "",
+                        format!(
+                            "has {} blobs; at most {} are allowed (every density lookup sums \
+                             all of them; use a grid for detailed fields)",
+                            blobs.len(),
+                            limits::MAX_BLOBS
+                        ),
+                    ));
                 }
                 let mut out = Vec::with_capacity(blobs.len());
                 for (i, b) in blobs.iter().enumerate() {
@@ -601,13 +712,13 @@ impl DensityDesc {
                 }
                 (Density::Blobs(Blobs { blobs: out }), (min, max))
             }
-            DensityDesc::Noise {
+            DensityDesc::Noise(NoiseDesc {
                 base,
                 amplitude,
                 frequency,
                 octaves,
                 seed,
-            } => {
+            }) => {
                 let (min, max) = need()?;
                 let octaves = octaves.unwrap_or(3);
                 if !(1..=8).contains(&octaves) {
@@ -624,7 +735,7 @@ impl DensityDesc {
                 );
                 (Density::Noise(noise), (min, max))
             }
-            DensityDesc::Constant { value } => {
+            DensityDesc::Constant(ConstantDesc { value }) => {
                 let b = need()?;
                 (
                     Density::Constant(ConstantDensity(nonneg(&k("value"), *value)?)),
@@ -685,11 +796,11 @@ mod tests {
             err("type = \"heterogeneous\"\ndensity = { type = \"constant\", value = 1 }")
                 .starts_with("media.m.bounds: is required")
         );
-        assert_eq!(
+        assert!(
             err(
                 "type = \"heterogeneous\"\ndensity = { type = \"constant\", value = 1 }\nbounds = { min = [0, 0, 0], max = [1, 1, 1] }\nmajorant = { type = \"grid\", resolution = 0 }"
-            ),
-            "media.m.majorant.resolution = 0: must be in 1..=256"
+            )
+            .starts_with("media.m.majorant.resolution = 0: must be in 1..=256")
         );
         let e = err(
             "type = \"heterogeneous\"\ndensity = { type = \"vol\", file = \"missing-file.vol\" }",

@@ -3,9 +3,14 @@
 //! and the builder between them ([`build`]).
 
 pub mod build;
+pub mod de;
 pub mod default;
 pub mod desc;
+pub mod key_path;
+pub mod limits;
+pub mod lint;
 pub mod medium_desc;
+pub mod parse;
 pub mod phase_desc;
 
 use crate::camera::Camera;
@@ -60,6 +65,10 @@ pub struct Scene {
     pub medium_names: Vec<String>,
     /// Time spent loading and building, seconds.
     pub setup_time_s: f64,
+    /// Likely mistakes that are not errors (see [`lint`]), one line each,
+    /// `key = value: problem (line N)`; filled by [`build::from_str`] and
+    /// [`build::load`], printed by the CLI as `warning: FILE: ...`.
+    pub warnings: Vec<String>,
 }
 
 impl Scene {

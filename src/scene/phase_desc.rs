@@ -23,70 +23,126 @@
 
 use crate::error::KeyError;
 use crate::phase::{HenyeyGreenstein, Lobe, ParamError, PhaseFunction, Rayleigh};
-use serde::Deserialize;
+use crate::scene::de::{self, NoKeys, Variant};
+use crate::scene::key_path::Segment;
+use crate::scene::limits;
+use serde::{Deserialize, Deserializer};
 
 /// A phase function as written in a scene file (`type = ...` plus parameters).
-///
-/// The parameterless models are empty struct variants (`Isotropic {}`) because
-/// serde ignores unknown keys on unit variants even with `deny_unknown_fields`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
-#[serde(tag = "type", deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum PhaseDesc {
     /// `{ type = "isotropic" }`: 1 / (4 pi). The default.
-    #[serde(rename = "isotropic")]
-    Isotropic {},
+    Isotropic(NoKeys),
     /// `{ type = "rayleigh" }`: 3 / (16 pi) (1 + mu^2).
-    #[serde(rename = "rayleigh")]
-    Rayleigh {},
-    /// `{ type = "hg", g = 0.7 }`: Henyey-Greenstein.
-    #[serde(rename = "hg", alias = "henyey-greenstein")]
-    HenyeyGreenstein {
-        /// Mean cosine, dimensionless, in (-1, 1).
-        g: f32,
-    },
+    Rayleigh(NoKeys),
+    /// `{ type = "hg", g = 0.7 }` (alias `"henyey-greenstein"`): Henyey-Greenstein.
+    HenyeyGreenstein(HgDesc),
     /// `{ type = "schlick", k = 0.6 }` or `{ type = "schlick", g = 0.7 }`
     /// (exactly one of the two).
-    #[serde(rename = "schlick")]
-    Schlick {
-        /// Schlick's parameter in the physical form, in (-1, 1).
-        k: Option<f32>,
-        /// A Henyey-Greenstein mean cosine mapped by `k = 1.5 g - 0.5 g^3`.
-        g: Option<f32>,
-    },
+    Schlick(SchlickDesc),
     /// `{ type = "double-hg", g1, g2, weight }`: `weight HG(g1) + (1 - weight)
     /// HG(g2)`.
-    #[serde(rename = "double-hg")]
-    DoubleHg {
-        /// Mean cosine of the first lobe, in (-1, 1).
-        g1: f32,
-        /// Mean cosine of the second lobe, in (-1, 1).
-        g2: f32,
-        /// Weight of the first lobe, in [0, 1].
-        weight: f32,
-    },
-    /// `{ type = "mix", components = [...] }`: a weighted sum of single models.
-    #[serde(rename = "mix", alias = "mixture")]
-    Mix {
-        /// The weighted components.
-        components: Vec<ComponentDesc>,
-    },
+    DoubleHg(DoubleHgDesc),
+    /// `{ type = "mix", components = [...] }` (alias `"mixture"`): a weighted
+    /// sum of single models.
+    Mix(MixDesc),
+}
+
+impl<'de> Deserialize<'de> for PhaseDesc {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        const VARIANTS: &[Variant<PhaseDesc>] = &[
+            (&["isotropic"], |t| de::fields(t).map(PhaseDesc::Isotropic)),
+            (&["rayleigh"], |t| de::fields(t).map(PhaseDesc::Rayleigh)),
+            (&["hg", "henyey-greenstein"], |t| {
+                de::fields(t).map(PhaseDesc::HenyeyGreenstein)
+            }),
+            (&["schlick"], |t| de::fields(t).map(PhaseDesc::Schlick)),
+            (&["double-hg"], |t| de::fields(t).map(PhaseDesc::DoubleHg)),
+            (&["mix", "mixture"], |t| de::fields(t).map(PhaseDesc::Mix)),
+        ];
+        de::tagged(d, "phase function", VARIANTS)
+    }
+}
+
+/// `type = "hg"`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct HgDesc {
+    /// Mean cosine, dimensionless, in (-1, 1).
+    pub g: f32,
+}
+
+/// `type = "schlick"`: exactly one of `k` and `g`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SchlickDesc {
+    /// Schlick's parameter in the physical form, in (-1, 1).
+    pub k: Option<f32>,
+    /// A Henyey-Greenstein mean cosine mapped by `k = 1.5 g - 0.5 g^3`.
+    pub g: Option<f32>,
+}
+
+/// `type = "double-hg"`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct DoubleHgDesc {
+    /// Mean cosine of the first lobe, in (-1, 1).
+    pub g1: f32,
+    /// Mean cosine of the second lobe, in (-1, 1).
+    pub g2: f32,
+    /// Weight of the first lobe, in [0, 1].
+    pub weight: f32,
+}
+
+/// `type = "mix"`.
+#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct MixDesc {
+    /// The weighted components.
+    pub components: Vec<ComponentDesc>,
 }
 
 impl Default for PhaseDesc {
     /// Isotropic, used when a medium omits `phase`.
     fn default() -> Self {
-        PhaseDesc::Isotropic {}
+        PhaseDesc::Isotropic(NoKeys {})
     }
 }
 
 /// One component of a mixture: `{ weight = 0.7, type = "hg", g = 0.8 }`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct ComponentDesc {
     /// Non-negative weight (normalised over the components).
     pub weight: f32,
     /// The component's model (any but a mixture).
-    #[serde(flatten)]
     pub phase: PhaseDesc,
+}
+
+impl<'de> Deserialize<'de> for ComponentDesc {
+    /// The `weight` key, then the rest of the table as a [`PhaseDesc`].
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let weight_key = [Segment::Key("weight".into())];
+        let toml::Value::Table(mut table) = toml::Value::deserialize(d)? else {
+            return Err(de::nested(
+                &[],
+                "expected a table { weight = w, type = ... }",
+            ));
+        };
+        let weight = match table.remove("weight") {
+            Some(toml::Value::Float(w)) => w as f32,
+            Some(toml::Value::Integer(w)) => w as f32,
+            Some(_) => return Err(de::nested(&weight_key, "expected a number >= 0")),
+            None => {
+                return Err(de::nested(
+                    &weight_key,
+                    "missing: every mixture component needs a weight",
+                ));
+            }
+        };
+        let phase = PhaseDesc::deserialize(toml::Value::Table(table))
+            .map_err(|e| serde::de::Error::custom(e.message()))?;
+        Ok(Self { weight, phase })
+    }
 }
 
 /// A [`ParamError`] under the key prefix `key`.
@@ -101,10 +157,12 @@ impl PhaseDesc {
     pub fn build(&self, key: &str) -> Result<PhaseFunction, KeyError> {
         let err = |e| key_error(key, e);
         match self {
-            PhaseDesc::Isotropic {} => Ok(PhaseFunction::isotropic()),
-            PhaseDesc::Rayleigh {} => Ok(PhaseFunction::Rayleigh(Rayleigh)),
-            PhaseDesc::HenyeyGreenstein { g } => PhaseFunction::henyey_greenstein(*g).map_err(err),
-            PhaseDesc::Schlick { k, g } => match (k, g) {
+            PhaseDesc::Isotropic(_) => Ok(PhaseFunction::isotropic()),
+            PhaseDesc::Rayleigh(_) => Ok(PhaseFunction::Rayleigh(Rayleigh)),
+            PhaseDesc::HenyeyGreenstein(HgDesc { g }) => {
+                PhaseFunction::henyey_greenstein(*g).map_err(err)
+            }
+            PhaseDesc::Schlick(SchlickDesc { k, g }) => match (k, g) {
                 (Some(k), None) => PhaseFunction::schlick(*k).map_err(err),
                 (None, Some(g)) => PhaseFunction::schlick_from_g(*g).map_err(err),
                 _ => Err(KeyError::new(
@@ -113,7 +171,7 @@ impl PhaseDesc {
                     "schlick needs exactly one of `k` or `g`",
                 )),
             },
-            PhaseDesc::DoubleHg { g1, g2, weight } => {
+            PhaseDesc::DoubleHg(DoubleHgDesc { g1, g2, weight }) => {
                 let lobe = |name: &'static str, g: f32| {
                     HenyeyGreenstein::new(g)
                         .map(Lobe::HenyeyGreenstein)
@@ -129,7 +187,7 @@ impl PhaseDesc {
                 }
                 PhaseFunction::mixture(&[(*weight, a), (1.0 - *weight, b)]).map_err(err)
             }
-            PhaseDesc::Mix { components } => {
+            PhaseDesc::Mix(MixDesc { components }) => {
                 if components.is_empty() {
                     return Err(KeyError::new(
                         format!("{key}.components"),
@@ -137,11 +195,23 @@ impl PhaseDesc {
                         "a mixture needs at least one component",
                     ));
                 }
+                if components.len() > limits::MAX_PHASE_COMPONENTS {
+                    return Err(KeyError::new(
+                        format!("{key}.components"),
+                        "",
+                        format!(
+                            "has {} components; at most {} are allowed (every evaluation \
+                             sums all of them)",
+                            components.len(),
+                            limits::MAX_PHASE_COMPONENTS
+                        ),
+                    ));
+                }
                 let mut lobes = Vec::with_capacity(components.len());
                 for (i, c) in components.iter().enumerate() {
                     let ckey = format!("{key}.components[{i}]");
-                    if matches!(c.phase, PhaseDesc::Mix { .. } | PhaseDesc::DoubleHg { .. }) {
-                        let t = if matches!(c.phase, PhaseDesc::Mix { .. }) {
+                    if matches!(c.phase, PhaseDesc::Mix(_) | PhaseDesc::DoubleHg(_)) {
+                        let t = if matches!(c.phase, PhaseDesc::Mix(_)) {
                             "mix"
                         } else {
                             "double-hg"

@@ -79,6 +79,20 @@ impl Study {
                 scene_file.display()
             ),
         })?;
+        // A reference image is checked before anything is rendered.
+        if let ReferenceDesc::Exr { file } = &desc.reference {
+            let p = folder(path).join(file);
+            if !p.is_file() {
+                return Err(Error::File {
+                    file: path.to_path_buf(),
+                    message: format!(
+                        "reference.file = \"{file}\": the reference image {} does not exist \
+                         (paths are relative to the study file)",
+                        p.display()
+                    ),
+                });
+            }
+        }
         Ok(Study {
             desc,
             file: path.to_path_buf(),
@@ -344,7 +358,10 @@ fn reference(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
     let d = &study.desc;
     if let ReferenceDesc::Exr { file } = &d.reference {
         let p = folder(&study.file).join(file);
-        let (image, _) = output::read_exr(&p)?;
+        let (image, _) = output::read_exr(&p).map_err(|e| Error::File {
+            file: study.file.clone(),
+            message: format!("reference.file = \"{file}\": cannot read the reference image: {e}"),
+        })?;
         return Ok(Reference {
             image,
             description: format!("the EXR file `{file}`"),

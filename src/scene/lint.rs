@@ -1,0 +1,154 @@
+//! Warnings for scenes that build but are probably not what was meant: no
+//! light at all, a light with zero power, an emissive mesh with no area, a
+//! medium nothing refers to, a camera that sees nothing. They are not
+//! errors (a black test image can be intended); the built scene keeps them
+//! in [`super::Scene::warnings`] and the CLI prints each as one
+//! `warning:` line.
+
+use super::Scene;
+use super::desc::{LightDesc, MaterialDesc, SceneDesc};
+use crate::error::KeyError;
+use crate::light::Light;
+use crate::material::Material;
+use crate::math::{Rgb, Vec2};
+use std::collections::BTreeSet;
+
+/// Camera rays per image axis cast to find out whether the camera sees
+/// anything (a grid of `n x n` pixel positions).
+const PROBE_RAYS_PER_AXIS: u32 = 16;
+
+/// The warnings of a built scene and its description, each naming a key.
+pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
+    let mut out = Vec::new();
+    zero_power_lights(desc, &mut out);
+    let emitting_media = scene.media.iter().any(|m| m.has_emission());
+    if scene.lights.is_empty() && !emitting_media {
+        out.push(KeyError::new(
+            "lights",
+            "",
+            "the scene has no light (no [[lights]] entry with power, no emissive mesh with \
+             area, no emitting medium): the image will be black",
+        ));
+    }
+    zero_area_lamps(desc, scene, &mut out);
+    unused_media(desc, &mut out);
+    if let Some(w) = camera_sees_nothing(scene) {
+        out.push(w);
+    }
+    out
+}
+
+fn is_zero(c: &super::desc::ColorDesc) -> bool {
+    c.channels().iter().all(|&v| v == 0.0)
+}
+
+/// `[[lights]]` and emissive materials whose power is zero.
+fn zero_power_lights(desc: &SceneDesc, out: &mut Vec<KeyError>) {
+    for (i, l) in desc.lights.iter().enumerate() {
+        let (key, c) = match l {
+            LightDesc::Point(p) => ("intensity", &p.intensity),
+            LightDesc::Directional(d) => ("irradiance", &d.irradiance),
+            LightDesc::Environment(e) => ("radiance", &e.radiance),
+        };
+        if is_zero(c) {
+            out.push(KeyError::new(
+                format!("lights[{i}].{key}"),
+                c.display(),
+                "this light has zero power and lights nothing",
+            ));
+        }
+    }
+    for (name, m) in &desc.materials {
+        let used = desc.meshes.iter().any(|mesh| mesh.material == *name);
+        if let MaterialDesc::Emissive(e) = m
+            && is_zero(&e.radiance)
+            && used
+        {
+            out.push(KeyError::new(
+                format!("materials.{name}.radiance"),
+                e.radiance.display(),
+                "an emissive material with zero radiance emits nothing",
+            ));
+        }
+    }
+}
+
+/// Emissive meshes with radiance but no area (every triangle degenerate).
+fn zero_area_lamps(desc: &SceneDesc, scene: &Scene, out: &mut Vec<KeyError>) {
+    for (i, s) in scene.surfaces.iter().enumerate() {
+        if let Material::Emissive { radiance, .. } = s.material
+            && radiance != Rgb::ZERO
+            && s.light.is_none()
+        {
+            let m = &desc.meshes[i];
+            out.push(KeyError::new(
+                format!("meshes[{i}].material"),
+                format!("\"{}\"", m.material),
+                format!(
+                    "{} is emissive but has zero area, so it emits nothing",
+                    s.name
+                ),
+            ));
+        }
+    }
+}
+
+/// Media that no mesh (`interior`, `exterior`) and not the camera refer to.
+fn unused_media(desc: &SceneDesc, out: &mut Vec<KeyError>) {
+    let used: BTreeSet<&str> = desc
+        .meshes
+        .iter()
+        .flat_map(|m| [m.interior.as_deref(), m.exterior.as_deref()])
+        .chain([desc.camera.medium.as_deref()])
+        .flatten()
+        .collect();
+    for name in desc.media.keys() {
+        if !used.contains(name.as_str()) {
+            out.push(KeyError::new(
+                format!("media.{name}"),
+                "",
+                "no mesh (interior or exterior) and not camera.medium refers to this medium, \
+                 so it has no effect",
+            ));
+        }
+    }
+}
+
+/// A camera in vacuum, without an environment light, whose rays across the
+/// whole image all miss every surface.
+fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
+    if scene.camera_medium.is_some()
+        || scene
+            .lights
+            .iter()
+            .any(|l| matches!(l, Light::Environment { .. }))
+    {
+        return None;
+    }
+    let cam = &scene.camera;
+    let n = PROBE_RAYS_PER_AXIS;
+    for j in 0..n {
+        for i in 0..n {
+            let film = Vec2::new(
+                (i as f32 + 0.5) / n as f32 * cam.width as f32,
+                (j as f32 + 0.5) / n as f32 * cam.height as f32,
+            );
+            if scene
+                .geometry
+                .intersect(&cam.ray(film), 0.0, f32::INFINITY)
+                .is_some()
+            {
+                return None;
+            }
+        }
+    }
+    Some(KeyError::new(
+        "camera",
+        "",
+        format!(
+            "sees nothing: none of {} rays across the image meets a surface, \
+             and there is no environment light or medium around the camera",
+            n * n
+        ),
+    ))
+}
