@@ -497,7 +497,7 @@ fn shape_mesh(key: &str, s: &ShapeDesc) -> Result<Mesh, KeyError> {
                 return Err(KeyError::new(
                     format!("{key}.v"),
                     "",
-                    "u and v must not be parallel",
+                    "u and v must not be parallel (the quad would have no area)",
                 ));
             }
             shapes::quad(c, eu, ev)

@@ -72,20 +72,18 @@ pub fn locate_key_error(text: &str, file: &Path, e: KeyError) -> Error {
 }
 
 /// `key = value: problem (line N)`: a [`KeyError`] with the line of its key
-/// when the key is in the file `text`. The value shown is the one the check
-/// reports (it may be normalised, e.g. `1e-9` as `0.000000001`).
+/// when the key is in the file `text`, and the value as written there when
+/// the key holds a short value (`1e-9`, not the check's `0.000000001`);
+/// otherwise the value the check reports.
 pub fn with_line(text: &str, e: &KeyError) -> String {
     let path = key_path::parse(&e.key);
     // A key the parser cannot read (a flag) keeps its text and no line.
     if path.is_empty() || key_path::display(&path) != e.key {
         return e.to_string();
     }
-    match DeTable::parse(text)
-        .ok()
-        .and_then(|root| key_path::locate(text, root.get_ref(), &path))
-    {
-        Some(l) => format!("{e} (line {})", l.line),
-        None => e.to_string(),
+    match DeTable::parse(text) {
+        Ok(root) => located(text, root.get_ref(), &path, Some(&e.value), &e.problem),
+        Err(_) => e.to_string(),
     }
 }
 
