@@ -302,6 +302,7 @@ pub fn write_exr(path: &Path, image: &Image, meta: &RenderMetadata) -> Result<()
 /// `nonfinite`). Returns the image and the header's text attributes plus
 /// `software` (sorted by name).
 pub fn read_exr(path: &Path) -> Result<(Image, Vec<(String, String)>), Error> {
+    check_exr_size(path)?;
     let exr_image = x::read()
         .no_deep_data()
         .largest_resolution_level()
@@ -363,6 +364,37 @@ pub fn read_exr(path: &Path) -> Result<(Image, Vec<(String, String)>), Error> {
         attrs.insert(attributes::SOFTWARE.to_string(), s.to_string());
     }
     Ok((image, attrs.into_iter().collect()))
+}
+
+/// Refuses an EXR whose header asks for more pixels than a render can have
+/// ([`crate::scene::limits::MAX_PIXELS`]) before its pixels are read: the
+/// exr crate allocates the whole image up front, so a damaged header of a
+/// 33 MB file claiming 131072 x 131072 pixels aborted the process on a
+/// 64 GiB allocation.
+fn check_exr_size(path: &Path) -> Result<(), Error> {
+    let max = crate::scene::limits::MAX_PIXELS;
+    let meta = x::MetaData::read_from_file(path, false).map_err(|e| match e {
+        x::Error::Io(source) => Error::Io {
+            path: path.to_path_buf(),
+            source,
+        },
+        e => file_error(path, format!("invalid EXR file: {e}")),
+    })?;
+    for h in meta.headers.iter() {
+        let pixels = h.layer_size.0 as u64 * h.layer_size.1 as u64;
+        let channels = h.channels.list.len() as u64;
+        if pixels > max || pixels.saturating_mul(channels) > 16 * max {
+            return Err(file_error(
+                path,
+                format!(
+                    "the EXR header asks for {} x {} pixels with {channels} channels; at most \
+                     {max} pixels and 16 channels are read",
+                    h.layer_size.0, h.layer_size.1
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// The sRGB transfer function (IEC 61966-2-1) of a linear value in [0, 1].

@@ -18,7 +18,7 @@ use glam::Vec3;
 
 pub use accel::{Accel, Hit};
 pub use mesh::{Mesh, SignedVolume};
-pub use obj::{load_obj, write_obj};
+pub use obj::{load_obj, parse_obj, write_obj};
 pub use transform::Transform;
 
 use crate::math::Ray;

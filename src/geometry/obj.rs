@@ -20,6 +20,11 @@ use crate::error::Error;
 pub fn load_obj(path: &Path) -> Result<Vec<Mesh>, String> {
     let bytes = std::fs::read(path)
         .map_err(|e| format!("{}: cannot read OBJ file: {e}", path.display()))?;
+    parse_obj(&bytes, path)
+}
+
+/// [`load_obj`] on the bytes of an OBJ file; `path` names it in errors.
+pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
     // `..Default::default()` keeps this compiling if tobj features add fields.
     #[allow(clippy::needless_update)]
     let options = tobj::LoadOptions {
