@@ -95,12 +95,51 @@ const HOSTILE_TOKENS: &[&str] = &[
 
 /// Keys a mutation renames a key to (scene files).
 const KEYS: &[&str] = &[
-    "type", "width", "height", "spp", "max_depth", "from", "at", "up", "fov", "medium",
-    "albedo", "radiance", "file", "shape", "material", "interior", "exterior", "sigma_a",
-    "sigma_s", "sigma_t", "phase", "g", "k", "weight", "components", "density", "bounds",
-    "majorant", "resolution", "data", "rings", "radius", "min", "max", "scale", "rotate",
-    "translate", "step", "subpixels", "light_points", "blobs", "[render]", "[[meshes]]",
-    "[media.x]", "[camera]",
+    "type",
+    "width",
+    "height",
+    "spp",
+    "max_depth",
+    "from",
+    "at",
+    "up",
+    "fov",
+    "medium",
+    "albedo",
+    "radiance",
+    "file",
+    "shape",
+    "material",
+    "interior",
+    "exterior",
+    "sigma_a",
+    "sigma_s",
+    "sigma_t",
+    "phase",
+    "g",
+    "k",
+    "weight",
+    "components",
+    "density",
+    "bounds",
+    "majorant",
+    "resolution",
+    "data",
+    "rings",
+    "radius",
+    "min",
+    "max",
+    "scale",
+    "rotate",
+    "translate",
+    "step",
+    "subpixels",
+    "light_points",
+    "blobs",
+    "[render]",
+    "[[meshes]]",
+    "[media.x]",
+    "[camera]",
 ];
 
 /// One edit of a file.
@@ -156,7 +195,8 @@ fn mutation() -> impl Strategy<Value = Mutation> {
 
 /// Applies `m` to `bytes`; indices are taken modulo the sizes.
 fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
-    let lines = |b: &[u8]| -> Vec<Vec<u8>> { b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect() };
+    let lines =
+        |b: &[u8]| -> Vec<Vec<u8>> { b.split(|&c| c == b'\n').map(<[u8]>::to_vec).collect() };
     let join = |l: Vec<Vec<u8>>| l.join(&b'\n');
     match *m {
         Mutation::DeleteLine(i) => {
@@ -199,7 +239,11 @@ fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
         Mutation::OverwriteWord(i, w) => {
             if bytes.len() >= 4 {
                 // Aligned words of the first 64 bytes (the headers) most often.
-                let span = if i % 4 == 0 { bytes.len() - 3 } else { bytes.len().min(64) - 3 };
+                let span = if i % 4 == 0 {
+                    bytes.len() - 3
+                } else {
+                    bytes.len().min(64) - 3
+                };
                 let at = (i / 4 % span) & !3;
                 let at = at.min(bytes.len() - 4);
                 bytes[at..at + 4].copy_from_slice(&w.to_le_bytes());
@@ -281,7 +325,12 @@ fn scene_case(seed: usize, ms: &[Mutation]) -> Result<(), TestCaseError> {
             let msg = e.to_string();
             prop_assert!(msg.starts_with("fuzzed-scene.toml: "), "{msg}");
             prop_assert!(!msg.contains('\n'), "multi-line error: {msg}");
-            for internal in ["untagged enum", "did not match any variant", "ColorDesc", "ScalarOrRgb"] {
+            for internal in [
+                "untagged enum",
+                "did not match any variant",
+                "ColorDesc",
+                "ScalarOrRgb",
+            ] {
                 prop_assert!(!msg.contains(internal), "internal names: {msg}");
             }
         }
@@ -373,8 +422,13 @@ proptest! {
 fn the_seeds_are_valid() {
     for s in seeds("scene", "toml") {
         let text = String::from_utf8(s).unwrap();
-        build::from_str(&text, &corpus("scene"), Path::new("seed.toml"), &Overrides::default())
-            .unwrap();
+        build::from_str(
+            &text,
+            &corpus("scene"),
+            Path::new("seed.toml"),
+            &Overrides::default(),
+        )
+        .unwrap();
     }
     for s in seeds("obj", "obj") {
         parse_obj(&s, Path::new("seed.obj")).unwrap();
@@ -423,10 +477,42 @@ fn write_binary_seeds() {
     use voltrace::medium::write_vol;
     use voltrace::output::{RenderMetadata, write_exr};
     let data: Vec<f32> = (0..8).map(|i| i as f32 * 0.5).collect();
-    write_vol(corpus("scene").join("grid.vol"), [2, 2, 2], 1, Vec3::new(0.8, 0.0, -0.5), Vec3::new(1.6, 0.8, 0.3), &data).unwrap();
-    write_vol(corpus("vol").join("cube-2x2x2.vol"), [2, 2, 2], 1, Vec3::ZERO, Vec3::ONE, &data).unwrap();
-    write_vol(corpus("vol").join("single-voxel.vol"), [1, 1, 1], 1, Vec3::splat(-1.0), Vec3::ONE, &[3.0]).unwrap();
-    write_vol(corpus("vol").join("rgb-3x1x1.vol"), [3, 1, 1], 3, Vec3::ZERO, Vec3::new(3.0, 1.0, 1.0), &[0.1; 9]).unwrap();
+    write_vol(
+        corpus("scene").join("grid.vol"),
+        [2, 2, 2],
+        1,
+        Vec3::new(0.8, 0.0, -0.5),
+        Vec3::new(1.6, 0.8, 0.3),
+        &data,
+    )
+    .unwrap();
+    write_vol(
+        corpus("vol").join("cube-2x2x2.vol"),
+        [2, 2, 2],
+        1,
+        Vec3::ZERO,
+        Vec3::ONE,
+        &data,
+    )
+    .unwrap();
+    write_vol(
+        corpus("vol").join("single-voxel.vol"),
+        [1, 1, 1],
+        1,
+        Vec3::splat(-1.0),
+        Vec3::ONE,
+        &[3.0],
+    )
+    .unwrap();
+    write_vol(
+        corpus("vol").join("rgb-3x1x1.vol"),
+        [3, 1, 1],
+        3,
+        Vec3::ZERO,
+        Vec3::new(3.0, 1.0, 1.0),
+        &[0.1; 9],
+    )
+    .unwrap();
     let mut image = Image::new(3, 2);
     for (i, p) in image.mean.iter_mut().enumerate() {
         *p = [i as f32, 0.5, 1.0 / (i as f32 + 1.0)];
@@ -441,7 +527,12 @@ fn write_binary_seeds() {
         ..RenderMetadata::default()
     };
     write_exr(&corpus("exr").join("small-3x2.exr"), &image, &meta).unwrap();
-    write_exr(&corpus("exr").join("single-pixel.exr"), &Image::new(1, 1), &RenderMetadata::default()).unwrap();
+    write_exr(
+        &corpus("exr").join("single-pixel.exr"),
+        &Image::new(1, 1),
+        &RenderMetadata::default(),
+    )
+    .unwrap();
 }
 
 /// A 2.9 KB EXR whose header claims 131072 x 131072 pixels in 256 tiles of
@@ -454,5 +545,8 @@ fn an_exr_claiming_a_huge_image_is_refused_from_its_header() {
     let path = corpus("regressions").join("huge-window.exr");
     let e = read_exr(&path).unwrap_err().to_string();
     assert!(e.starts_with(&path.display().to_string()), "{e}");
-    assert!(e.contains("131072 x 131072") && e.contains("33554432"), "{e}");
+    assert!(
+        e.contains("131072 x 131072") && e.contains("33554432"),
+        "{e}"
+    );
 }

@@ -117,9 +117,18 @@ impl Overrides {
 
 /// Reads, parses and builds the scene file at `path`.
 pub fn load(path: &Path, overrides: &Overrides) -> Result<Scene> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.to_path_buf(),
-        source,
+    let text = std::fs::read_to_string(path).map_err(|source| {
+        if source.kind() == std::io::ErrorKind::InvalidData {
+            Error::File {
+                file: path.to_path_buf(),
+                message: "not a text file: a scene file is TOML, in UTF-8".into(),
+            }
+        } else {
+            Error::Io {
+                path: path.to_path_buf(),
+                source,
+            }
+        }
     })?;
     let dir = path.parent().unwrap_or(Path::new("."));
     from_str(&text, dir, path, overrides)

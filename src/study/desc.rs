@@ -423,9 +423,14 @@ impl StudyDesc {
                     return Err(KeyError::new("budget.spp", "[]", "must not be empty"));
                 }
                 for (i, &v) in s.iter().enumerate() {
-                    if v == 0 {
-                        return Err(KeyError::new(format!("budget.spp[{i}]"), v, "must be >= 1"));
-                    }
+                    use crate::scene::limits;
+                    limits::count(
+                        &format!("budget.spp[{i}]"),
+                        v as i64,
+                        1,
+                        limits::MAX_SPP,
+                        limits::SPP_WHY,
+                    )?;
                     if i > 0 && v <= s[i - 1] {
                         return Err(KeyError::new(
                             format!("budget.spp[{i}]"),
@@ -485,14 +490,9 @@ impl StudyDesc {
                 "must be in (0, 1)",
             ));
         }
-        if let Some([w, h]) = self.render.resolution
-            && (w == 0 || h == 0)
-        {
-            return Err(KeyError::new(
-                "render.resolution",
-                format!("[{w}, {h}]"),
-                "must be >= 1",
-            ));
+        if let Some([w, h]) = self.render.resolution {
+            crate::scene::limits::image("render.resolution", "render.resolution", w, h)
+                .map_err(|e| KeyError::new(e.key, format!("[{w}, {h}]"), e.problem))?;
         }
         if let Some(d) = &self.render.max_depth {
             d.resolve("render.max_depth")?;
@@ -504,9 +504,14 @@ impl StudyDesc {
                 }
             }
             ReferenceDesc::Render { spp, .. } => {
-                if *spp == 0 {
-                    return Err(KeyError::new("reference.spp", 0, "must be >= 1"));
-                }
+                use crate::scene::limits;
+                limits::count(
+                    "reference.spp",
+                    *spp as i64,
+                    1,
+                    limits::MAX_SPP,
+                    limits::SPP_WHY,
+                )?;
                 check_estimators("reference", &self.reference.estimators())?;
             }
             ReferenceDesc::Exr { file } => {
