@@ -104,7 +104,7 @@ impl Camera {
         // Angle to the line of sight (either way along it), from the sine.
         let sin = forward.cross(up_unit).length().min(1.0);
         let angle_deg = sin.asin().to_degrees();
-        if !(angle_deg >= MIN_UP_ANGLE_DEG) {
+        if angle_deg.is_nan() || angle_deg < MIN_UP_ANGLE_DEG {
             let a = forward.abs();
             let suggestion = if a.x <= a.y && a.x <= a.z {
                 [1, 0, 0]

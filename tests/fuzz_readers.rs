@@ -14,7 +14,7 @@
 mod common;
 
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngSeed};
+use proptest::test_runner::{Config, FileFailurePersistence, RngSeed};
 use std::path::{Path, PathBuf};
 use std::sync::LazyLock;
 use voltrace::geometry::{Geometry, parse_obj};
@@ -47,6 +47,10 @@ fn config(cases: u32) -> Config {
     Config {
         cases: env("VOLTRACE_FUZZ_CASES").map_or(cases, |c| c as u32),
         rng_seed: RngSeed::Fixed(env("VOLTRACE_FUZZ_SEED").unwrap_or(0x766f_6c74)),
+        // tests/fuzz_readers.proptest-regressions (committed, replayed first).
+        failure_persistence: Some(Box::new(FileFailurePersistence::WithSource(
+            "proptest-regressions",
+        ))),
         max_shrink_iters: 2000,
         ..Config::default()
     }

@@ -1549,8 +1549,16 @@ fn folder(name: &str) -> PathBuf {
     dir
 }
 
+/// The binary under test: this build's, or `VOLTRACE_BIN` (to measure how
+/// an older build fares on the corpus).
+fn binary() -> PathBuf {
+    std::env::var_os("VOLTRACE_BIN")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(env!("CARGO_BIN_EXE_voltrace")))
+}
+
 fn voltrace(args: &[&std::ffi::OsStr]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_voltrace"))
+    Command::new(binary())
         .args(args)
         .env_remove("RUST_BACKTRACE")
         .output()

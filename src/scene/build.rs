@@ -72,42 +72,37 @@ impl Overrides {
                 ));
             }
         }
-        let names: [(&str, &Option<String>, bool, &str); 4] = [
+        type Known<'a> = &'a dyn Fn(&str) -> bool;
+        let names: [(&str, Option<&str>, Known, &str); 4] = [
             (
                 "--integrator",
-                &self.integrator,
-                self.integrator
-                    .as_deref()
-                    .is_none_or(|n| IntegratorKind::from_name(n).is_some()),
+                self.integrator.as_deref(),
+                &|n| IntegratorKind::from_name(n).is_some(),
                 "volpath, path or raymarch",
             ),
             (
                 "--free-flight",
-                &self.free_flight,
-                self.free_flight
-                    .as_deref()
-                    .is_none_or(|n| FreeFlightEstimator::from_name(n).is_some()),
+                self.free_flight.as_deref(),
+                &|n| FreeFlightEstimator::from_name(n).is_some(),
                 "delta or spectral",
             ),
             (
                 "--transmittance",
-                &self.transmittance,
-                self.transmittance.as_deref().is_none_or(|n| {
-                    TransmittanceEstimator::from_name(n, 1.0, ResidualControl::Mean).is_some()
-                }),
+                self.transmittance.as_deref(),
+                &|n| TransmittanceEstimator::from_name(n, 1.0, ResidualControl::Mean).is_some(),
                 "closed-form, delta, ratio, residual-ratio, ray-march or unbiased-ray-march",
             ),
             (
                 "--rule",
-                &self.raymarch_rule,
-                self.raymarch_rule
-                    .as_deref()
-                    .is_none_or(|n| QuadratureRule::from_name(n).is_some()),
+                self.raymarch_rule.as_deref(),
+                &|n| QuadratureRule::from_name(n).is_some(),
                 "left, midpoint or trapezoid",
             ),
         ];
-        for (flag, value, ok, accepted) in names {
-            if !ok && let Some(v) = value {
+        for (flag, value, known, accepted) in names {
+            if let Some(v) = value
+                && !known(v)
+            {
                 return Err(KeyError::new(flag, v, format!("expected {accepted}")));
             }
         }
