@@ -4,10 +4,14 @@
 //! values and keys by hostile ones, insert, delete or flip bytes, overwrite
 //! header words, truncate) and checks the one property every reader must
 //! have: it never panics, and it returns either a value that holds together
-//! or an error that names the file.
+//! or an error that names the file (for scenes: one line, no internal type
+//! names). Scene mutations mostly keep the text valid TOML (a value replaced
+//! by a hostile one of the same shape, an assignment inserted), so that the
+//! type checks and the builder are reached, not only the TOML parser;
+//! `the_scene_fuzz_reaches_every_stage` checks that they are.
 //!
 //! Bounded time: a fixed number of cases per reader and a fixed seed, so CI
-//! runs the same cases every time (about 10 s in release on 2 cores).
+//! runs the same cases every time (about 13 s in release on 2 cores).
 //! Failures that proptest finds are kept in
 //! `tests/fuzz_readers.proptest-regressions` (committed) and replayed first.
 
@@ -164,6 +168,128 @@ enum Mutation {
     Truncate(usize),
     /// Append a copy of the first n bytes.
     AppendPrefix(usize),
+    /// Replace the value of the i-th `key = value` line by a TOML value.
+    SetValue(usize, usize),
+    /// Insert `key = value` before the i-th line.
+    InsertAssignment(usize, usize, usize),
+    /// Replace the value of the i-th `key = value` line by a hostile value
+    /// of the same shape (number, string, array), so that the type checks
+    /// pass and the value checks of the builder are reached.
+    ShapedValue(usize, usize),
+}
+
+/// Hostile numbers, strings and triples for [`Mutation::ShapedValue`].
+const NUMBERS: &[&str] = &[
+    "0",
+    "-1",
+    "1",
+    "1.5",
+    "-0.0",
+    "0.999",
+    "1e-45",
+    "1e-12",
+    "1e39",
+    "1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "2147483648",
+    "9223372036854775807",
+    "65",
+    "1025",
+    "100000",
+];
+const STRINGS: &[&str] = &[
+    "\"\"",
+    "\"x\"",
+    "\"unlimited\"",
+    "\"null\"",
+    "\"fog\"",
+    "\"smoke\"",
+    "\"air\"",
+    "\"cube.obj\"",
+    "\"grid.vol\"",
+    "\"ratio\"",
+    "\"delta\"",
+    "\"ray-march\"",
+    "\"raymarch\"",
+    "\"exact\"",
+    "\"orthographic\"",
+    "\"min\"",
+    "\"global\"",
+    "\"white\"",
+];
+const TRIPLES: &[&str] = &[
+    "[0, 0, 0]",
+    "[1e39, 0, 0]",
+    "[nan, 1, 1]",
+    "[-1, -1, -1]",
+    "[1e-30, 0, 0]",
+    "[0, 1, 0]",
+    "[1e30, 1e30, 1e30]",
+    "[0, 0, 1e-30]",
+    "[2, 2, 2]",
+    "[0, -1, 0]",
+];
+
+/// Valid TOML values, hostile to the scene builder (set by [`Mutation::SetValue`]).
+const VALUES: &[&str] = &[
+    "0",
+    "-1",
+    "1",
+    "3",
+    "1.5",
+    "-0.0",
+    "1e-45",
+    "1e-12",
+    "1e39",
+    "1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "2147483648",
+    "4294967296",
+    "9223372036854775807",
+    "\"\"",
+    "\"x\"",
+    "\"unlimited\"",
+    "\"null\"",
+    "\"fog\"",
+    "\"cube.obj\"",
+    "\"grid.vol\"",
+    "true",
+    "[]",
+    "[1, 2]",
+    "[0, 0, 0]",
+    "[0, 1, 0]",
+    "[1e30, 1, 1]",
+    "[1, 1, 1, 1]",
+    "[\"a\", 1, 2]",
+    "{}",
+    "{ type = \"hg\", g = 0.999 }",
+    "{ type = \"box\", min = [0, 0, 0], max = [0, 1, 1] }",
+    "{ type = \"sphere\", center = [0, 0, 0], radius = 1e-30 }",
+    "{ type = \"constant\", value = 1 }",
+    "{ type = \"global\" }",
+    "{ min = [0, 0, 0], max = [1, 1, 1] }",
+];
+
+/// Mutations of scene text: mostly edits that keep it valid TOML, so that
+/// the type checks and the builder are reached, and a few byte edits.
+fn scene_mutation() -> impl Strategy<Value = Mutation> {
+    let i = any::<usize>();
+    prop_oneof![
+        6 => (i, i).prop_map(|(a, b)| Mutation::ShapedValue(a, b)),
+        3 => (i, 0..VALUES.len()).prop_map(|(a, b)| Mutation::SetValue(a, b)),
+        3 => (i, 0..KEYS.len(), 0..VALUES.len())
+            .prop_map(|(a, k, v)| Mutation::InsertAssignment(a, k, v)),
+        2 => i.prop_map(Mutation::DeleteLine),
+        1 => i.prop_map(Mutation::DuplicateLine),
+        1 => (i, i).prop_map(|(a, b)| Mutation::SwapLines(a, b)),
+        1 => (i, 0..KEYS.len()).prop_map(|(a, b)| Mutation::RenameToken(a, b)),
+        1 => (i, 0..HOSTILE_TOKENS.len()).prop_map(|(a, b)| Mutation::ReplaceToken(a, b)),
+        1 => (i, 1..=255u8).prop_map(|(a, b)| Mutation::FlipBits(a, b)),
+    ]
 }
 
 fn mutation() -> impl Strategy<Value = Mutation> {
@@ -262,6 +388,43 @@ fn apply(bytes: &mut Vec<u8>, m: &Mutation) {
             let prefix = bytes[..n].to_vec();
             bytes.extend_from_slice(&prefix);
         }
+        Mutation::SetValue(i, v) => {
+            let mut l = lines(bytes);
+            let assignments: Vec<usize> = (0..l.len())
+                .filter(|&k| l[k].windows(3).any(|w| w == b" = ") && l[k].first() != Some(&b'['))
+                .collect();
+            if let Some(&k) = assignments.get(i % assignments.len().max(1)) {
+                let at = l[k].windows(3).position(|w| w == b" = ").unwrap() + 3;
+                l[k].truncate(at);
+                l[k].extend_from_slice(VALUES[v].as_bytes());
+                *bytes = join(l);
+            }
+        }
+        Mutation::ShapedValue(i, v) => {
+            let mut l = lines(bytes);
+            let assignments: Vec<usize> = (0..l.len())
+                .filter(|&k| l[k].windows(3).any(|w| w == b" = ") && l[k].first() != Some(&b'['))
+                .collect();
+            if let Some(&k) = assignments.get(i % assignments.len().max(1)) {
+                let at = l[k].windows(3).position(|w| w == b" = ").unwrap() + 3;
+                let list = match l[k].get(at) {
+                    Some(b'"') => STRINGS,
+                    Some(b'[') => TRIPLES,
+                    Some(b't' | b'f' | b'{') | None => return,
+                    Some(_) => NUMBERS,
+                };
+                l[k].truncate(at);
+                l[k].extend_from_slice(list[v % list.len()].as_bytes());
+                *bytes = join(l);
+            }
+        }
+        Mutation::InsertAssignment(i, k, v) => {
+            let mut l = lines(bytes);
+            let at = i % (l.len() + 1);
+            let key = KEYS[k].trim_matches(|c| c == '[' || c == ']');
+            l.insert(at, format!("{key} = {}", VALUES[v]).into_bytes());
+            *bytes = join(l);
+        }
     }
 }
 
@@ -294,6 +457,14 @@ fn replace_token(bytes: &mut Vec<u8>, i: usize, by: &str) {
 /// A seed index and the mutations applied to it.
 fn mutated(n_seeds: usize) -> impl Strategy<Value = (usize, Vec<Mutation>)> {
     (0..n_seeds, proptest::collection::vec(mutation(), 1..6))
+}
+
+/// [`mutated`] for scene text.
+fn mutated_scene(n_seeds: usize) -> impl Strategy<Value = (usize, Vec<Mutation>)> {
+    (
+        0..n_seeds,
+        proptest::collection::vec(scene_mutation(), 1..4),
+    )
 }
 
 fn mutate(seed: &[u8], ms: &[Mutation]) -> Vec<u8> {
@@ -343,16 +514,16 @@ fn scene_case(seed: usize, ms: &[Mutation]) -> Result<(), TestCaseError> {
 }
 
 proptest! {
-    #![proptest_config(config(300))]
+    #![proptest_config(config(3000))]
 
     #[test]
-    fn fuzz_scene_reader((seed, ms) in mutated(SCENES.len())) {
+    fn fuzz_scene_reader((seed, ms) in mutated_scene(SCENES.len())) {
         scene_case(seed, &ms)?;
     }
 }
 
 proptest! {
-    #![proptest_config(config(600))]
+    #![proptest_config(config(3000))]
 
     #[test]
     fn fuzz_obj_reader((seed, ms) in mutated(OBJS.len())) {
@@ -375,7 +546,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(config(800))]
+    #![proptest_config(config(3000))]
 
     #[test]
     fn fuzz_vol_reader((seed, ms) in mutated(VOLS.len())) {
@@ -400,7 +571,7 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(config(300))]
+    #![proptest_config(config(1500))]
 
     #[test]
     fn fuzz_exr_reader((seed, ms) in mutated(EXRS.len())) {
@@ -465,6 +636,9 @@ fn every_mutation_kind_edits_a_seed() {
         Mutation::OverwriteWord(8, 7),
         Mutation::Truncate(100),
         Mutation::AppendPrefix(10),
+        Mutation::SetValue(2, 0),
+        Mutation::InsertAssignment(2, 0, 0),
+        Mutation::ShapedValue(5, 0),
     ] {
         assert_ne!(mutate(&seed, std::slice::from_ref(&m)), seed, "{m:?}");
     }
@@ -553,4 +727,47 @@ fn an_exr_claiming_a_huge_image_is_refused_from_its_header() {
         e.contains("131072 x 131072") && e.contains("33554432"),
         "{e}"
     );
+}
+
+/// The scene fuzz reaches past the TOML parser: of 300 mutated scenes from
+/// the same generator, some still build, some fail in the type checks of
+/// deserialization and some in the value checks of the builder (a fuzz
+/// whose every case died in the parser would test little).
+#[test]
+fn the_scene_fuzz_reaches_every_stage() {
+    use proptest::strategy::ValueTree;
+    use proptest::test_runner::TestRunner;
+    let mut runner = TestRunner::new(config(300));
+    let strategy = mutated_scene(SCENES.len());
+    let (mut built, mut syntax, mut typed, mut checked) = (0, 0, 0, 0);
+    for _ in 0..300 {
+        let (seed, ms) = strategy.new_tree(&mut runner).unwrap().current();
+        let text = String::from_utf8_lossy(&mutate(&SCENES[seed], &ms)).into_owned();
+        let file = Path::new("f.toml");
+        match build::from_str(&text, &corpus("scene"), file, &Overrides::default()) {
+            Ok(_) => built += 1,
+            Err(e) => {
+                let m = e.to_string();
+                if m.contains("invalid TOML") || m.contains("duplicate key") {
+                    syntax += 1;
+                } else if build::parse(&text, file).is_err() {
+                    typed += 1;
+                } else {
+                    checked += 1;
+                }
+            }
+        }
+    }
+    eprintln!("built {built}, syntax {syntax}, types {typed}, values {checked}");
+    for (stage, n) in [
+        ("built", built),
+        ("syntax", syntax),
+        ("types", typed),
+        ("values", checked),
+    ] {
+        assert!(
+            n >= 15,
+            "only {n} of 300 mutated scenes ended at stage {stage}"
+        );
+    }
 }

@@ -1498,7 +1498,12 @@ fn cases() -> Vec<Case> {
         case(
             "binary garbage",
             Edit::Bytes(b"\x00\x01\x02\xff\xfe garbage \x00"),
-            &["scene.toml"],
+            &["scene.toml: not a text file", "TOML, in UTF-8"],
+        ),
+        case(
+            "NUL bytes in text",
+            Edit::Bytes(b"[render]\nwidth = 8\x00\n"),
+            &["invalid TOML", "(line 2)"],
         ),
         case("empty file", Text(""), &["camera", "missing"]),
         case(
