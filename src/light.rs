@@ -64,6 +64,10 @@ pub struct LightSample {
     pub pdf: f32,
     /// A point or direction light (no MIS possible).
     pub is_delta: bool,
+    /// For area lights, the scene-wide triangle the point was sampled on: a
+    /// shadow ray toward it stops just short of that triangle's plane
+    /// ([`Geometry::t_short_of`]) rather than at `dist`.
+    pub prim: Option<u32>,
 }
 
 impl AreaLight {
@@ -127,10 +131,11 @@ impl Light {
         match self {
             Light::Area(a) => {
                 let i = a.cdf.partition_point(|&c| c <= u_prim).min(a.cdf.len() - 1);
-                let [v0, v1, v2] = geometry.triangle(a.first_prim + i as u32);
+                let prim = a.first_prim + i as u32;
+                let [v0, v1, v2] = geometry.triangle(prim);
                 let (b0, b1) = uniform_triangle(u);
                 let q = v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1);
-                let ng = (v1 - v0).cross(v2 - v0).normalize_or_zero();
+                let ng = geometry.normal(prim);
                 let to = q - p;
                 let dist2 = to.length_squared();
                 if dist2 == 0.0 || ng == Vec3::ZERO {
@@ -149,6 +154,7 @@ impl Light {
                     radiance,
                     pdf: dist2 / (cos_l * a.area),
                     is_delta: false,
+                    prim: Some(prim),
                 })
             }
             Light::Point {
@@ -167,6 +173,7 @@ impl Light {
                     radiance: *intensity / dist2,
                     pdf: 1.0,
                     is_delta: true,
+                    prim: None,
                 })
             }
             Light::Directional {
@@ -178,6 +185,7 @@ impl Light {
                 radiance: *irradiance,
                 pdf: 1.0,
                 is_delta: true,
+                prim: None,
             }),
             Light::Environment { radiance } => Some(LightSample {
                 d: uniform_sphere(u),
@@ -185,6 +193,7 @@ impl Light {
                 radiance: *radiance,
                 pdf: INV_4PI,
                 is_delta: false,
+                prim: None,
             }),
         }
     }

@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use voltrace::geometry::shapes::{box_mesh, icosphere, quad, uv_sphere};
 use voltrace::geometry::{
-    Accel, Geometry, Mesh, Transform, load_obj, offset_ray_origin, write_obj,
+    Accel, Geometry, Mesh, Transform, barycentric_point, load_obj, offset_ray_origin, write_obj,
 };
 use voltrace::math::{Ray, Vec3};
 use voltrace::sampling::Sampler;
@@ -208,7 +208,8 @@ fn rays_leaving_surfaces() {
     // t_min semantics: hits need t_min < t < t_max. A ray started exactly on
     // a triangle may re-hit it at |t| ~ 1e-7; with t_min = 1e-4 (or an offset
     // origin and t_min = 0) it must not, and the BVH must agree with brute
-    // force in both set-ups.
+    // force in both set-ups. The point is computed as `SurfaceHit::p` is,
+    // with its error bound.
     let mut rng = Sampler::from_seed(21);
     let g = Geometry::new(&scene(&mut rng)).unwrap();
     let accel = Accel::new(g.triangles());
@@ -220,14 +221,17 @@ fn rays_leaving_surfaces() {
         if g.triangle_area(prim) == 0.0 {
             continue;
         }
-        let p = point_on(&g, prim, &mut rng);
-        let [a, b, c] = g.triangle(prim);
-        let ng = (b - a).cross(c - a).normalize();
+        let (mut u, mut v) = (rng.next_f32(), rng.next_f32());
+        if u + v > 1.0 {
+            (u, v) = (1.0 - u, 1.0 - v);
+        }
+        let (p, p_error) = barycentric_point(g.triangle(prim), u, v);
+        let ng = g.normal(prim);
         let d = uniform_sphere(rng.next_2d());
         let (ray, t_min) = if i % 2 == 0 {
             (Ray::new(p, d), 1e-4)
         } else {
-            (Ray::new(offset_ray_origin(p, ng, d), d), 0.0)
+            (Ray::new(offset_ray_origin(p, p_error, ng, d), d), 0.0)
         };
         if let Some(f) = compare(&accel, tris, &ray, t_min, f32::INFINITY) {
             failures.push(f);

@@ -32,7 +32,7 @@
 use std::time::Duration;
 
 // `UVec2` must be in scope for the `obvhs::traverse!` expansion.
-use glam::{UVec2, Vec3, Vec3A};
+use glam::{UVec2, Vec3, Vec3A, Vec3Swizzles};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
@@ -78,22 +78,67 @@ impl std::fmt::Debug for Accel {
     }
 }
 
-/// Per-ray constants of the watertight test: the origin and a shear that maps
-/// the ray onto the +z axis (Woop et al. 2013, section 3), as three row
-/// vectors so that the transformed coordinates are `rows . (v - o)`.
+/// Per-ray constants of the watertight test: the origin, the direction, and a
+/// shear that maps the ray onto the +z axis (Woop et al. 2013, section 3), as
+/// three row vectors so that the transformed coordinates are `rows . (v - o)`.
 struct Shear {
     o: Vec3A,
+    d: Vec3A,
     rx: Vec3A,
     ry: Vec3A,
-    rz: Vec3A,
 }
 
-/// `n u / (1 - n u)` with `u = 2^-24`: the bound on the relative error of
-/// `n` successive f32 roundings.
+/// `n u / (1 - n u)` with `u = 2^-53`: the bound on the relative error of `n`
+/// successive f64 roundings (Higham 2002, "Accuracy and Stability of
+/// Numerical Algorithms", lemma 3.1).
 #[inline]
-fn gamma(n: i32) -> f32 {
-    let nu = n as f32 * (0.5 * f32::EPSILON);
+fn gamma64(n: u32) -> f64 {
+    let nu = n as f64 * (0.5 * f64::EPSILON);
     nu / (1.0 - nu)
+}
+
+/// Where a ray meets the plane of a triangle: `Some((t, err))` with the ray
+/// parameter `t` of the crossing and a bound `err` on its rounding error
+/// (the exact crossing of the f32 ray with the exact plane through the three
+/// f32 vertices lies in `[t - err, t + err]`), or `None` if the ray is
+/// parallel to the plane within rounding.
+///
+/// Computed in f64 as `t = n . (v0 - o) / n . d` with `n = (v1 - v0) x (v2 -
+/// v0)`. The f32 form of the watertight test, `t = (u az + v bz + w cz) /
+/// det`, is a weighted mean of the vertices' sheared depths: its error
+/// scales with the size of the triangle and its distance from the origin,
+/// so a ray starting close to a large triangle cannot tell, in f32, whether
+/// it is in front of or behind it (issue 9). In f64 the error bound below is
+/// about `1e-15 (|v0 - o| + t) / cos` (`cos` between the ray and the normal;
+/// more for slivers), far below the f32 spacing of any coordinate, so the
+/// sign of `t` is known for every origin that is not on the plane itself.
+///
+/// The bound follows the standard model of floating-point error (Higham,
+/// ch. 3): with `N_i = |e1_j e2_k| + |e1_k e2_j|`, the normal's components
+/// are within `gamma(4) N_i`, the numerator within `gamma(8) sum N_i |w_i|`,
+/// the denominator within `gamma(7) sum N_i |d_i|`, and the quotient adds
+/// one rounding.
+#[inline]
+pub fn plane_crossing(tri: [Vec3; 3], o: Vec3, d: Vec3) -> Option<(f64, f64)> {
+    let v0 = tri[0].as_dvec3();
+    let e1 = tri[1].as_dvec3() - v0;
+    let e2 = tri[2].as_dvec3() - v0;
+    let n = e1.cross(e2);
+    let big_n = (e1.yzx() * e2.zxy()).abs() + (e1.zxy() * e2.yzx()).abs();
+    let w = v0 - o.as_dvec3();
+    let d = d.as_dvec3();
+    let num = n.dot(w);
+    let den = n.dot(d);
+    let den_err = gamma64(7) * big_n.dot(d.abs());
+    if !(den.abs() > den_err) {
+        return None;
+    }
+    let t = num / den;
+    let num_err = gamma64(8) * big_n.dot(w.abs());
+    // The bound is itself rounded: a relative 2^-40 covers that.
+    let err = ((num_err + t.abs() * den_err) / (den.abs() - den_err) + gamma64(1) * t.abs())
+        * (1.0 + 2f64.powi(-40));
+    Some((t, err))
 }
 
 impl Shear {
@@ -115,16 +160,25 @@ impl Shear {
         }
         let unit = |k: usize| Vec3A::AXES[k];
         let dz = d[kz];
-        let (sx, sy, sz) = (d[kx] / dz, d[ky] / dz, 1.0 / dz);
+        let (sx, sy) = (d[kx] / dz, d[ky] / dz);
         Self {
             o: ray.o.into(),
+            d: ray.d.into(),
             rx: unit(kx) - sx * unit(kz),
             ry: unit(ky) - sy * unit(kz),
-            rz: sz * unit(kz),
         }
     }
 
     /// Watertight intersection: `(t, b1, b2)` if `t_min < t < t_max`.
+    ///
+    /// Whether the ray passes through the triangle is decided by the f32
+    /// edge functions of Woop et al. (with their f64 fallback), which is what
+    /// makes closed meshes watertight. The distance `t` is then the f64
+    /// [`plane_crossing`], rounded to f32, and a hit is kept only if the
+    /// crossing is certainly in front of the origin (`t > err`): a ray
+    /// starting off a surface by any distance the f32 coordinates can
+    /// represent finds it, and a ray whose origin was moved off the surface
+    /// by [`super::offset_ray_origin`] cannot find it again behind itself.
     #[inline]
     fn intersect(&self, tri: &[Vec3A; 3], t_min: f32, t_max: f32) -> Option<(f32, f32, f32)> {
         let a = tri[0] - self.o;
@@ -150,29 +204,20 @@ impl Shear {
         if det == 0.0 {
             return None;
         }
-        let (az, bz, cz) = (self.rz.dot(a), self.rz.dot(b), self.rz.dot(c));
-        let inv = 1.0 / det;
-        let t = (u * az + v * bz + w * cz) * inv;
+        let (t, err) = plane_crossing(
+            [tri[0].into(), tri[1].into(), tri[2].into()],
+            self.o.into(),
+            self.d.into(),
+        )?;
+        if !(t > err) {
+            return None;
+        }
+        let t = t as f32;
         if !(t > t_min && t < t_max) {
             return None;
         }
-        // Conservative bound on the rounding error of `t` (the analysis of
-        // Pharr, Jakob and Humphreys, "Physically Based Rendering", 3rd ed.,
-        // sec. 3.9.6): a hit closer than its own error bound may lie behind
-        // the origin and is rejected. Without it, a ray leaving a large
-        // triangle (vertices far from the origin) can re-hit it at a tiny
-        // positive `t` forever.
-        let max_zt = az.abs().max(bz.abs()).max(cz.abs());
-        let max_xt = ax.abs().max(bx.abs()).max(cx.abs());
-        let max_yt = ay.abs().max(by.abs()).max(cy.abs());
-        let delta_z = gamma(3) * max_zt;
-        let delta_x = gamma(5) * (max_xt + max_zt);
-        let delta_y = gamma(5) * (max_yt + max_zt);
-        let delta_e = 2.0 * (gamma(2) * max_xt * max_yt + delta_y * max_xt + delta_x * max_yt);
-        let max_e = u.abs().max(v.abs()).max(w.abs());
-        let delta_t =
-            3.0 * (gamma(3) * max_e * max_zt + delta_e * max_zt + delta_z * max_e) * inv.abs();
-        (t > delta_t).then_some((t, v * inv, w * inv))
+        let inv = 1.0 / det;
+        Some((t, v * inv, w * inv))
     }
 }
 

@@ -16,7 +16,7 @@ use std::ops::Range;
 
 use glam::Vec3;
 
-pub use accel::{Accel, Hit};
+pub use accel::{Accel, Hit, plane_crossing};
 pub use mesh::Mesh;
 pub use obj::{load_obj, write_obj};
 pub use transform::Transform;
@@ -29,8 +29,15 @@ pub struct SurfaceHit {
     /// Ray parameter (a distance for unit directions).
     pub t: f32,
     /// Hit point, from the barycentric coordinates (more accurate than
-    /// `o + t d`; use it with [`offset_ray_origin`]).
+    /// `o + t d`): `v0 + b1 (v1 - v0) + b2 (v2 - v0)` evaluated in f64, which
+    /// lies on the triangle's plane, then rounded to f32.
     pub p: Vec3,
+    /// Bound on the rounding error of each component of `p`, scene units:
+    /// the point of the triangle's plane with barycentrics `(b1, b2)` lies in
+    /// `p +- p_error`. About half an f32 ulp of each coordinate. Rays leaving
+    /// the surface start at [`SurfaceHit::spawn_origin`], which is moved off
+    /// the plane by more than this.
+    pub p_error: Vec3,
     /// Geometric normal, unit, as wound: `normalize((v1 - v0) x (v2 - v0))`.
     /// Not flipped toward the ray: `dot(ng, ray.d) > 0` means the ray hit the
     /// back side (for a closed mesh: it is leaving it).
@@ -85,7 +92,7 @@ impl Geometry {
             for (i, idx) in m.indices.iter().enumerate() {
                 let t = m.triangle(i);
                 tris.push(t);
-                ng.push((t[1] - t[0]).cross(t[2] - t[0]).normalize_or_zero());
+                ng.push(unit_normal(t));
                 vertex_normals.push(m.normals.as_ref().map(|ns| idx.map(|j| ns[j as usize])));
                 mesh_of.push(k as u32);
             }
@@ -139,6 +146,39 @@ impl Geometry {
         &self.tris
     }
 
+    /// Unit geometric normal of triangle `prim`, as wound (zero if
+    /// degenerate).
+    #[inline]
+    pub fn normal(&self, prim: u32) -> Vec3 {
+        self.ng[prim as usize]
+    }
+
+    /// Where a shadow ray aimed at a point of triangle `prim` (a point sampled
+    /// on an area light) must stop so that neither that triangle nor a
+    /// coplanar neighbour can be reported as its occluder: the parameter one
+    /// f32 below the lower error bound of the ray's crossing with the
+    /// triangle's plane, computed exactly as the triangle test computes its
+    /// distances ([`accel::plane_crossing`]). Occluders closer to the light
+    /// than about 1e-7 of the distance are ignored; nothing else is. `None`
+    /// if the crossing is not certainly ahead of the origin (the ray starts
+    /// on the plane, or runs parallel to it): nothing lies between the
+    /// origin and the light's surface then.
+    ///
+    /// This replaces a shortening of shadow rays by a fixed fraction, which
+    /// is not enough where the light's coordinates are large compared with
+    /// the distance, or the light is seen at a grazing angle (issue 9).
+    pub fn t_short_of(&self, ray: &Ray, prim: u32) -> Option<f32> {
+        let (t, err) = accel::plane_crossing(self.tris[prim as usize], ray.o, ray.d)?;
+        let lower = t - err;
+        if !(lower > 0.0) {
+            return None;
+        }
+        // Rounded to nearest, then one f32 down: strictly below `lower`, and
+        // below the f32 distance the triangle test reports for this plane.
+        let below = next_float(lower as f32, -1.0);
+        (below > 0.0).then_some(below)
+    }
+
     /// Area of triangle `prim`, squared scene units.
     pub fn triangle_area(&self, prim: u32) -> f32 {
         let [a, b, c] = self.triangle(prim);
@@ -169,7 +209,7 @@ impl Geometry {
         let i = h.prim as usize;
         let [v0, v1, v2] = self.tris[i];
         let b0 = 1.0 - h.b1 - h.b2;
-        let p = b0 * v0 + h.b1 * v1 + h.b2 * v2;
+        let (p, p_error) = barycentric_point([v0, v1, v2], h.b1, h.b2);
         let ng = self.ng[i];
         let ns = match self.vertex_normals[i] {
             Some([n0, n1, n2]) => {
@@ -187,6 +227,7 @@ impl Geometry {
         SurfaceHit {
             t: h.t,
             p,
+            p_error,
             ng,
             ns,
             mesh: self.mesh_of[i],
@@ -197,40 +238,86 @@ impl Geometry {
     }
 }
 
+impl SurfaceHit {
+    /// The origin of a new ray leaving this hit in direction `dir`: [`p`]
+    /// moved off the surface to the side of `dir` by more than its error
+    /// bound (see [`offset_ray_origin`]). Trace the new ray with `t_min = 0`.
+    ///
+    /// [`p`]: SurfaceHit::p
+    #[inline]
+    pub fn spawn_origin(&self, dir: Vec3) -> Vec3 {
+        offset_ray_origin(self.p, self.p_error, self.ng, dir)
+    }
+}
+
+/// Unit geometric normal of a triangle as wound, from the f64 cross product
+/// of f64 edges (accurate to an f32 rounding even for slivers), or zero for
+/// a degenerate triangle.
+pub fn unit_normal(t: [Vec3; 3]) -> Vec3 {
+    let [a, b, c] = t.map(|v| v.as_dvec3());
+    (b - a).cross(c - a).normalize_or_zero().as_vec3()
+}
+
+/// The point with barycentric coordinates `(b1, b2)` of triangle `t`, and a
+/// bound on the rounding error of each of its components (scene units).
+///
+/// `v0 + b1 (v1 - v0) + b2 (v2 - v0)` is an exact point of the triangle's
+/// plane for any `(b1, b2)`; evaluated in f64 it is within `gamma(4) M`
+/// (`M = |v0| + |b1 (v1 - v0)| + |b2 (v2 - v0)|` per component, `gamma` of
+/// the f64 unit roundoff) and the final rounding to f32 adds half an ulp,
+/// `2^-24 |p|`. The bound is rounded up by a relative `2^-20`.
+pub fn barycentric_point(t: [Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
+    let [v0, v1, v2] = t.map(|v| v.as_dvec3());
+    let (e1, e2) = ((v1 - v0) * b1 as f64, (v2 - v0) * b2 as f64);
+    let p = v0 + e1 + e2;
+    let m = v0.abs() + e1.abs() + e2.abs();
+    let p32 = p.as_vec3();
+    let gamma4 = 4.0 * f64::EPSILON * 0.5 / (1.0 - 4.0 * f64::EPSILON * 0.5);
+    let err = (p32.as_dvec3().abs() * 2f64.powi(-24) + m * gamma4) * (1.0 + 2f64.powi(-20));
+    (p32, err.as_vec3())
+}
+
+/// The f32 next to `x` away from zero in the direction of `sign`: the next
+/// larger float for `sign > 0`, the next smaller for `sign < 0`. Finite `x`
+/// only (the hit points it is used on are finite).
+#[inline]
+fn next_float(x: f32, sign: f32) -> f32 {
+    if x == 0.0 {
+        // The smallest subnormal of the right sign.
+        return f32::from_bits(1).copysign(sign);
+    }
+    let bits = x.to_bits();
+    // Away from zero grows the magnitude: one more in the bit pattern.
+    let away = (x > 0.0) == (sign > 0.0);
+    f32::from_bits(if away { bits + 1 } else { bits - 1 })
+}
+
 /// A ray origin near the surface point `p` that cannot re-hit the surface it
 /// lies on, for a new ray leaving in direction `dir`.
 ///
-/// Method of Wächter and Binder 2019, "A Fast and Robust Method for Avoiding
-/// Self-Intersection" (Ray Tracing Gems, chapter 6): `p` is moved along the
-/// geometric normal `ng`, flipped to the side of `dir`, by a fixed number of
-/// float ULPs per component (256 x the normal component), which scales with
-/// `|p|`; components within 1/32 of zero, where ULPs are tiny, are instead
-/// moved by the absolute distance `n / 65536`. `p` should be computed from
-/// barycentric coordinates ([`SurfaceHit::p`]). Trace the new ray with
-/// `t_min = 0`.
+/// `p_error` bounds the rounding error of each component of `p` (as
+/// [`SurfaceHit::p_error`]), so the exact surface point lies in the box
+/// `p +- p_error`, whose extent along the unit geometric normal `ng` is
+/// `dot(|ng|, p_error)`. `p` is moved along `ng`, flipped to the side of
+/// `dir`, by twice that extent (the factor 2 covers the rounding of `ng`
+/// and of the sum), and each moved component is then rounded one f32 away
+/// from `p` so that the final rounding cannot undo the move. The origin is
+/// then strictly off the triangle's plane, on the side of `dir`, by about an
+/// f32 ulp of the point's coordinates: relative to the geometry, with no
+/// absolute distance anywhere. The triangle test's f64 distance is accurate
+/// far below that, so a ray leaving the surface sees it behind itself.
+///
+/// This is the approach of Pharr, Jakob and Humphreys, "Physically Based
+/// Rendering", 4th ed., sec. 6.8.6 (offsetting by the point's error bound
+/// along the normal, then rounding away), with this crate's own bound for
+/// `p`. Trace the new ray with `t_min = 0`.
 #[inline]
-pub fn offset_ray_origin(p: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
-    const ORIGIN: f32 = 1.0 / 32.0;
-    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
-    const INT_SCALE: f32 = 256.0;
+pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
-    let offset = |p: f32, n: f32| {
-        if p.abs() < ORIGIN {
-            p + FLOAT_SCALE * n
-        } else {
-            let ulps = (INT_SCALE * n) as i32;
-            // Moving the bit pattern away from zero grows |p|; toward zero
-            // shrinks it: add for p and n of equal sign, subtract otherwise.
-            let bits = p.to_bits() as i32;
-            let moved = if p < 0.0 {
-                bits.wrapping_sub(ulps)
-            } else {
-                bits.wrapping_add(ulps)
-            };
-            f32::from_bits(moved as u32)
-        }
-    };
-    Vec3::new(offset(p.x, n.x), offset(p.y, n.y), offset(p.z, n.z))
+    let k = 2.0 * ng.abs().dot(p_error);
+    let moved = p + n * k;
+    let away = |q: f32, n: f32| if n == 0.0 { q } else { next_float(q, n) };
+    Vec3::new(away(moved.x, n.x), away(moved.y, n.y), away(moved.z, n.z))
 }
 
 #[cfg(test)]
@@ -239,15 +326,44 @@ mod tests {
     use super::*;
 
     #[test]
-    fn offset_moves_to_the_side_of_dir() {
+    fn offset_moves_to_the_side_of_dir_by_a_few_ulps() {
         let ng = Vec3::new(0.3, -0.5, 0.8).normalize();
-        for p in [Vec3::ZERO, Vec3::new(100.0, -200.0, 3.0), Vec3::splat(-1e4)] {
+        for p in [
+            Vec3::ZERO,
+            Vec3::new(1e-6, -2e-6, 3e-7),
+            Vec3::new(100.0, -200.0, 3.0),
+            Vec3::splat(-1e4),
+        ] {
+            let err = p.abs() * 2f32.powi(-24);
             for dir in [ng, -ng] {
-                let q = offset_ray_origin(p, ng, dir);
+                let q = offset_ray_origin(p, err, ng, dir);
                 assert!((q - p).dot(dir) > 0.0, "{p:?} {dir:?}");
-                // Small relative to |p| (or absolute near 0).
-                assert!((q - p).length() <= 1e-4 * p.length().max(1.0));
+                // A few ulps of the largest coordinate, and at the origin a
+                // few subnormals.
+                let ulp = (p.abs().max_element() * f32::EPSILON).max(1e-44);
+                let ulps = (q - p).abs() / ulp;
+                assert!(ulps.max_element() <= 4.0, "{p:?}: {ulps:?} ulps");
             }
+        }
+    }
+
+    #[test]
+    fn barycentric_point_error_bound_holds() {
+        // Far from the origin and small: the f64 point rounded to f32 is
+        // within its bound of the exact plane point (checked in f64).
+        let t = [
+            Vec3::new(1000.1, -2000.3, 500.7),
+            Vec3::new(1000.4, -2000.1, 500.2),
+            Vec3::new(999.8, -1999.9, 501.1),
+        ];
+        for (b1, b2) in [(0.1f32, 0.2f32), (0.7, 0.29), (1e-7, 1e-7), (0.5, 0.5)] {
+            let (p, err) = barycentric_point(t, b1, b2);
+            let [a, b, c] = t.map(|v| v.as_dvec3());
+            let exact = a + (b - a) * b1 as f64 + (c - a) * b2 as f64;
+            let off = (p.as_dvec3() - exact).abs();
+            assert!(off.cmple(err.as_dvec3()).all(), "{off:?} > {err:?}");
+            // About half an ulp of each coordinate.
+            assert!(err.cmple(p.abs() * f32::EPSILON).all(), "{err:?}");
         }
     }
 

@@ -29,9 +29,9 @@
 //! This computes exactly the single-scattering quantity of
 //! [`super::volpath`] with `max_depth = 1`.
 
-use super::transport::walk_transmittance;
+use super::transport::{ShadowEnd, walk_transmittance};
 use super::{Counters, QuadratureRule};
-use crate::geometry::offset_ray_origin;
+use crate::geometry::SurfaceHit;
 use crate::light::Light;
 use crate::material::Material;
 use crate::math::{DVec3, Ray, Rgb, Vec3, max_component};
@@ -71,7 +71,7 @@ pub fn radiance(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Rgb {
         l += tr * surface.material.emitted(h.ng, ray.d);
         if surface.material == Material::Null {
             medium = scene.medium_after(&h, ray.d, medium);
-            ray = Ray::new(offset_ray_origin(h.p, h.ng, ray.d), ray.d);
+            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;
         }
         let material = surface.material;
@@ -82,7 +82,7 @@ pub fn radiance(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Rgb {
             * direct_light(
                 scene,
                 h.p,
-                Some(h.ng),
+                Some(&h),
                 medium,
                 |d| {
                     if d.dot(side) <= 0.0 {
@@ -217,19 +217,20 @@ fn exp_neg(x: Rgb) -> Rgb {
 
 /// Deterministic direct light at `p`: sum over lights of
 /// `f(d) * T(p -> light) * L`, where `f` is the phase function or the BSDF
-/// times cosine.
+/// times cosine. `surface` is the hit at a surface point `p` (shadow rays
+/// leave from its [`SurfaceHit::spawn_origin`]), `None` in a medium.
 fn direct_light(
     scene: &Scene,
     p: Vec3,
-    ng: Option<Vec3>,
+    surface: Option<&SurfaceHit>,
     medium: Option<u32>,
     f: impl Fn(Vec3) -> Rgb,
     counters: &mut Counters,
 ) -> Rgb {
     let rm = scene.settings.raymarch;
     let mut sum = Rgb::ZERO;
-    let origin_for = |d: Vec3| match ng {
-        Some(n) => offset_ray_origin(p, n, d),
+    let origin_for = |d: Vec3| match surface {
+        Some(h) => h.spawn_origin(d),
         None => p,
     };
     for light in &scene.lights {
@@ -249,7 +250,8 @@ fn direct_light(
                     continue;
                 }
                 let o = origin_for(d);
-                let t = transmittance(scene, o, d, (*position - o).dot(d), medium, counters);
+                let end = ShadowEnd::Distance((*position - o).dot(d));
+                let t = transmittance(scene, o, d, end, medium, counters);
                 sum += fv * t * *intensity / (dist * dist);
             }
             Light::Directional {
@@ -261,7 +263,8 @@ fn direct_light(
                 if max_component(fv) <= 0.0 {
                     continue;
                 }
-                let t = transmittance(scene, origin_for(d), d, f32::INFINITY, medium, counters);
+                let end = ShadowEnd::Distance(f32::INFINITY);
+                let t = transmittance(scene, origin_for(d), d, end, medium, counters);
                 sum += fv * t * *irradiance;
             }
             Light::Environment { radiance } => {
@@ -273,7 +276,8 @@ fn direct_light(
                     if max_component(fv) <= 0.0 {
                         continue;
                     }
-                    let t = transmittance(scene, origin_for(d), d, f32::INFINITY, medium, counters);
+                    let end = ShadowEnd::Distance(f32::INFINITY);
+                    let t = transmittance(scene, origin_for(d), d, end, medium, counters);
                     sum += fv * t * *radiance * w;
                 }
             }
@@ -306,8 +310,8 @@ fn direct_light(
                             continue;
                         }
                         let o = origin_for(d);
-                        let len = (q - o).dot(d) * (1.0 - 1e-4);
-                        let t = transmittance(scene, o, d, len, medium, counters);
+                        let end = ShadowEnd::Surface(prim);
+                        let t = transmittance(scene, o, d, end, medium, counters);
                         sum += fv * t * a.radiance * (ng_l.dot(d).abs() * da / dist2);
                     }
                 }
@@ -353,7 +357,7 @@ fn transmittance(
     scene: &Scene,
     origin: Vec3,
     d: Vec3,
-    dist: f32,
+    end: ShadowEnd,
     medium: Option<u32>,
     counters: &mut Counters,
 ) -> Rgb {
@@ -362,7 +366,7 @@ fn transmittance(
         scene,
         origin,
         d,
-        dist,
+        end,
         medium,
         counters,
         |m, ray, t_end, _| {

@@ -3,7 +3,7 @@
 
 use super::Counters;
 use crate::estimator::{self, TransmittanceEstimator};
-use crate::geometry::offset_ray_origin;
+use crate::geometry::SurfaceHit;
 use crate::light::Light;
 use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec3, max_component};
@@ -11,33 +11,62 @@ use crate::sampling::Sampler;
 use crate::sampling::warp::power_heuristic;
 use crate::scene::Scene;
 
-/// Relative shortening of shadow rays aimed at a point on an area light, so
-/// that the light's own triangle is not reported as an occluder.
-const SHADOW_EPSILON: f32 = 1e-4;
+/// Where a shadow ray ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ShadowEnd {
+    /// At this distance from the origin (a point light), or never (infinite:
+    /// directional and environment lights).
+    Distance(f32),
+    /// At a point sampled on scene triangle `prim` (an area light): the ray
+    /// stops just short of that triangle's plane
+    /// ([`crate::geometry::Geometry::t_short_of`]), so the light's own surface
+    /// never occludes it, with no fixed shortening.
+    Surface(u32),
+}
 
-/// Walks from `origin` along unit `d` over `dist` (may be infinite), starting
-/// in medium `medium`, crossing null interfaces (switching medium at each) and
-/// stopping at any other surface (which gives zero). `segment(m, ray, t_end,
-/// counters)` gives the transmittance of each medium segment `[0, t_end]` of
-/// `ray` in medium `m`; the product is returned. Shared by the Monte Carlo
-/// shadow rays and the ray marcher's deterministic ones.
+/// Walks from `origin` along unit `d` to `end`, starting in medium `medium`,
+/// crossing null interfaces (switching medium at each) and stopping at any
+/// other surface (which gives zero). `segment(m, ray, t_end, counters)` gives
+/// the transmittance of each medium segment `[0, t_end]` of `ray` in medium
+/// `m`; the product is returned. Shared by the Monte Carlo shadow rays and
+/// the ray marcher's deterministic ones.
 pub fn walk_transmittance(
     scene: &Scene,
     origin: Vec3,
     d: Vec3,
-    dist: f32,
+    end: ShadowEnd,
     mut medium: Option<u32>,
     counters: &mut Counters,
     mut segment: impl FnMut(u32, &Ray, f32, &mut Counters) -> Rgb,
 ) -> Rgb {
-    let target = dist.is_finite().then(|| origin + d * dist);
+    let target = match end {
+        ShadowEnd::Distance(dist) => dist.is_finite().then(|| origin + d * dist),
+        ShadowEnd::Surface(_) => None,
+    };
     let mut o = origin;
-    let mut remaining = dist;
     let mut tr = Rgb::ONE;
     // A bound on interface crossings guards against pathological geometry.
-    for _ in 0..256 {
-        counters.rays += 1;
+    for i in 0..256 {
         let ray = Ray::new(o, d);
+        let remaining = match end {
+            ShadowEnd::Distance(dist) if i == 0 => dist,
+            ShadowEnd::Distance(_) => match target {
+                Some(t) => {
+                    let r = (t - o).dot(d);
+                    if r <= 0.0 {
+                        return tr;
+                    }
+                    r
+                }
+                None => f32::INFINITY,
+            },
+            ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
+                Some(t) => t,
+                // The light's plane is not ahead: nothing is left between.
+                None => return tr,
+            },
+        };
+        counters.rays += 1;
         let hit = scene.geometry.intersect(&ray, 0.0, remaining);
         let seg_end = hit.as_ref().map_or(remaining, |h| h.t);
         if let Some(m) = medium {
@@ -53,23 +82,13 @@ pub fn walk_transmittance(
             return Rgb::ZERO;
         }
         medium = scene.medium_after(&h, d, medium);
-        o = offset_ray_origin(h.p, h.ng, d);
-        remaining = match target {
-            Some(t) => {
-                let r = (t - o).dot(d);
-                if r <= 0.0 {
-                    return tr;
-                }
-                r
-            }
-            None => f32::INFINITY,
-        };
+        o = h.spawn_origin(d);
     }
     tr
 }
 
-/// Transmittance from `origin` along unit `d` over `dist` (may be infinite),
-/// starting in medium `medium`, through media and null interfaces (see
+/// Transmittance from `origin` along unit `d` to `end`, starting in medium
+/// `medium`, through media and null interfaces (see
 /// [`walk_transmittance`]). Each medium segment is estimated with
 /// `estimator` (homogeneous media always use the closed form); with
 /// `use_media = false` media are ignored (the `path` integrator).
@@ -78,7 +97,7 @@ pub fn shadow_transmittance(
     scene: &Scene,
     origin: Vec3,
     d: Vec3,
-    dist: f32,
+    end: ShadowEnd,
     medium: Option<u32>,
     estimator: TransmittanceEstimator,
     use_media: bool,
@@ -89,7 +108,7 @@ pub fn shadow_transmittance(
         scene,
         origin,
         d,
-        dist,
+        end,
         medium,
         counters,
         |m, ray, t_end, counters| {
@@ -116,13 +135,14 @@ pub fn shadow_transmittance(
 /// `eval(d) -> (f, pdf)` (BSDF times cosine or phase function, and the density
 /// with which the vertex's own sampling would pick `d`), and returns
 /// `f * Tr * L / pdf_light`, MIS-weighted against the vertex's sampling for
-/// area and environment lights. `ng` is the geometric normal at a surface
-/// vertex (for offsetting the shadow ray), `None` in a medium.
+/// area and environment lights. `surface` is the hit at a surface vertex
+/// (its point is `p`; the shadow ray leaves from its
+/// [`SurfaceHit::spawn_origin`]), `None` in a medium.
 #[allow(clippy::too_many_arguments)]
 pub fn direct_light(
     scene: &Scene,
     p: Vec3,
-    ng: Option<Vec3>,
+    surface: Option<&SurfaceHit>,
     medium: Option<u32>,
     use_media: bool,
     eval: impl Fn(Vec3) -> (Rgb, f32),
@@ -149,20 +169,20 @@ pub fn direct_light(
     if max_component(f) <= 0.0 {
         return Rgb::ZERO;
     }
-    let origin = match ng {
-        Some(n) => offset_ray_origin(p, n, ls.d),
+    let origin = match surface {
+        Some(h) => h.spawn_origin(ls.d),
         None => p,
     };
-    let dist = if ls.dist.is_finite() {
-        (ls.dist - (origin - p).dot(ls.d)) * (1.0 - SHADOW_EPSILON)
-    } else {
-        f32::INFINITY
+    let end = match ls.prim {
+        Some(prim) => ShadowEnd::Surface(prim),
+        None if ls.dist.is_finite() => ShadowEnd::Distance(ls.dist - (origin - p).dot(ls.d)),
+        None => ShadowEnd::Distance(f32::INFINITY),
     };
     let tr = shadow_transmittance(
         scene,
         origin,
         ls.d,
-        dist,
+        end,
         medium,
         scene.settings.transmittance,
         use_media,

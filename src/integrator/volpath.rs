@@ -31,7 +31,6 @@
 use super::Counters;
 use super::transport::{direct_light, emission_weight};
 use crate::estimator::{self, FreeFlight};
-use crate::geometry::offset_ray_origin;
 use crate::math::{Ray, Rgb, max_component};
 use crate::sampling::Sampler;
 use crate::scene::Scene;
@@ -190,7 +189,7 @@ pub fn radiance(
             if use_media {
                 medium = scene.medium_after(&h, ray.d, medium);
             }
-            ray = Ray::new(offset_ray_origin(h.p, h.ng, ray.d), ray.d);
+            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;
         }
 
@@ -209,7 +208,7 @@ pub fn radiance(
             * direct_light(
                 scene,
                 h.p,
-                Some(h.ng),
+                Some(&h),
                 medium,
                 use_media,
                 |d| {
@@ -230,7 +229,7 @@ pub fn radiance(
         beta *= bs.weight;
         scatter_pdf = bs.pdf;
         prev_p = h.p;
-        ray = Ray::new(offset_ray_origin(h.p, h.ng, bs.d_out), bs.d_out);
+        ray = Ray::new(h.spawn_origin(bs.d_out), bs.d_out);
         if !roulette(&mut beta, depth, settings.rr_depth, sampler) {
             break;
         }
