@@ -22,6 +22,7 @@ mod common;
 use glam::DVec3;
 use voltrace::geometry::shapes::box_mesh;
 use voltrace::geometry::{Geometry, Mesh, Transform};
+use voltrace::light::{AreaLight, Light};
 use voltrace::math::{Ray, Vec3};
 use voltrace::sampling::Sampler;
 
@@ -40,7 +41,10 @@ fn placements(s: f32) -> Vec<(String, Mesh)> {
     vec![
         ("centre 0".into(), cube(Vec3::ZERO)),
         ("centre 3s".into(), cube(Vec3::new(3.0, 3.0, -3.0) * s)),
-        ("centre 1000s".into(), cube(Vec3::new(1000.0, -1000.0, 1000.0) * s)),
+        (
+            "centre 1000s".into(),
+            cube(Vec3::new(1000.0, -1000.0, 1000.0) * s),
+        ),
         ("rotated at 3s".into(), rotated),
     ]
 }
@@ -85,7 +89,11 @@ fn plane_distance(tri: &[DVec3; 3], p: Vec3) -> f64 {
 /// A point of triangle `tri` at least 5% (in barycentric terms) away from
 /// its edges, from two uniform numbers.
 fn triangle_point(tri: &[DVec3; 3], u: f64, v: f64) -> DVec3 {
-    let (u, v) = if u + v > 1.0 { (1.0 - u, 1.0 - v) } else { (u, v) };
+    let (u, v) = if u + v > 1.0 {
+        (1.0 - u, 1.0 - v)
+    } else {
+        (u, v)
+    };
     let (b1, b2) = (0.05 + 0.85 * u, 0.05 + 0.85 * v);
     tri[0] * (1.0 - b1 - b2) + tri[1] * b1 + tri[2] * b2
 }
@@ -131,8 +139,7 @@ fn near_face_rays(g: &Geometry, m: &Mesh, s: f32, label: &str, rng: &mut Sampler
                         let n = if inside { f.n } else { -f.n };
                         let dir = direction(n, f.t1, f.t2, theta as f64, phi);
                         let tri = &f.tris[(rng.next_u32() % 2) as usize];
-                        let q =
-                            triangle_point(tri, rng.next_f32() as f64, rng.next_f32() as f64);
+                        let q = triangle_point(tri, rng.next_f32() as f64, rng.next_f32() as f64);
                         let o64 = q - dir * (h / dir.dot(n));
                         let o = o64.as_vec3();
                         let dist = plane_distance(tri, o);
@@ -202,7 +209,12 @@ fn rays_starting_near_a_face_hit_it_at_every_scale_and_angle() {
             t.traced[i], t.rounded_onto_face[i]
         );
     }
-    assert_eq!(t.misses, 0, "first miss: {}", t.first_miss.unwrap_or_default());
+    assert_eq!(
+        t.misses,
+        0,
+        "first miss: {}",
+        t.first_miss.unwrap_or_default()
+    );
     // The test must exercise what it claims: rounding only takes origins
     // away at the two smallest distances, and some are traced at each.
     assert_eq!(t.rounded_onto_face[2..], [0, 0]);
@@ -214,7 +226,10 @@ fn rays_starting_near_a_face_hit_it_at_every_scale_and_angle() {
 /// inside its top face leaving at 46 degrees from the normal.
 #[test]
 fn the_issues_slab_is_hit_from_just_inside_its_face() {
-    let m = box_mesh(Vec3::new(-1000.0, -1.0, -1000.0), Vec3::new(1000.0, 0.0, 1000.0));
+    let m = box_mesh(
+        Vec3::new(-1000.0, -1.0, -1000.0),
+        Vec3::new(1000.0, 0.0, 1000.0),
+    );
     let g = Geometry::new(&[m]).unwrap();
     let mut misses = 0;
     let mut rays = 0;
@@ -252,7 +267,14 @@ struct LeaveTally {
 /// with `SurfaceHit::spawn_origin`, at every whole angle 0..89 degrees from
 /// the normal on both sides: outward they must hit nothing (the box is
 /// convex), inward they must hit another face.
-fn rays_leaving_faces(g: &Geometry, m: &Mesh, s: f32, label: &str, rng: &mut Sampler, t: &mut LeaveTally) {
+fn rays_leaving_faces(
+    g: &Geometry,
+    m: &Mesh,
+    s: f32,
+    label: &str,
+    rng: &mut Sampler,
+    t: &mut LeaveTally,
+) {
     for (k, f) in faces(m).iter().enumerate() {
         for _ in 0..12 {
             let tri = &f.tris[(rng.next_u32() % 2) as usize];
@@ -280,7 +302,11 @@ fn rays_leaving_faces(g: &Geometry, m: &Mesh, s: f32, label: &str, rng: &mut Sam
                         }
                         let next = g.intersect(&Ray::new(o, dir), 0.0, f32::INFINITY);
                         let same_face = next.is_some_and(|n| n.ng.as_dvec3().dot(f.n) > 0.999);
-                        let bad = if outward { next.is_some() } else { next.is_none() || same_face };
+                        let bad = if outward {
+                            next.is_some()
+                        } else {
+                            next.is_none() || same_face
+                        };
                         if same_face {
                             t.self_hits += 1;
                         } else if bad {
@@ -321,6 +347,101 @@ fn rays_leaving_a_face_never_hit_it_again() {
         (0, 0, 0),
         "first: {}",
         t.first.unwrap_or_default()
+    );
+}
+
+/// Shadow rays toward points sampled on an area light stop just short of
+/// the light's plane (`Geometry::t_short_of`): the light's own triangles must
+/// never occlude them, at any size, placement and grazing angle (down to a
+/// cosine of 1e-3 at the light), and a blocker in front of it by 1e-5 of the
+/// light's size plus its distance from the origin (about 100 f32 spacings of
+/// its coordinates at least) must still be found. A fixed relative shortening (the former
+/// `1 - 1e-4`) fails both ways: the error of the plane crossing grows with the
+/// coordinates over the distance and with `1 / cos`.
+#[test]
+fn shadow_rays_stop_short_of_the_light_and_only_of_it() {
+    let mut rng = Sampler::from_seed(93);
+    let (mut rays, mut self_occluded, mut blockers_missed) = (0u64, 0u64, 0u64);
+    let mut first = None;
+    for s in SIZES {
+        for (label, m) in placements(s) {
+            // The light: the top face of the placed box, as a quad of its own
+            // (its two triangles), facing along the face's normal.
+            let f = &faces(&m)[3];
+            let light_mesh = Mesh {
+                positions: f.tris[0]
+                    .iter()
+                    .chain([&f.tris[1][2]])
+                    .map(|v| v.as_vec3())
+                    .collect(),
+                normals: None,
+                indices: vec![[0, 1, 2], [0, 2, 3]],
+                name: "lamp".into(),
+            };
+            // A blocker: the same quad, a thousand times larger (a grazing
+            // ray crosses its plane far from the light), moved toward the
+            // reference points.
+            let centre = (f.tris[0][0] + f.tris[0][2]) * 0.5;
+            let gap = 1e-5 * (s as f64 + centre.length());
+            let blocker = Mesh {
+                positions: light_mesh
+                    .positions
+                    .iter()
+                    .map(|&v| (centre + (v.as_dvec3() - centre) * 1000.0 + f.n * gap).as_vec3())
+                    .collect(),
+                ..light_mesh.clone()
+            };
+            for with_blocker in [false, true] {
+                let meshes = if with_blocker {
+                    vec![light_mesh.clone(), blocker.clone()]
+                } else {
+                    vec![light_mesh.clone()]
+                };
+                let g = Geometry::new(&meshes).unwrap();
+                let light = Light::Area(AreaLight::new(&g, 0, Vec3::ONE, false).unwrap());
+                for i in 0..400 {
+                    // Reference points at distances 0.1 s .. 10 s, at angles
+                    // from the normal whose cosines go down to 1e-3, and
+                    // beyond the blocker (ten gaps from the light's plane).
+                    let cos = 10f64.powf(-3.0 * (i % 20) as f64 / 19.0);
+                    let dist = (s as f64 * 10f64.powf(2.0 * rng.next_f32() as f64 - 1.0))
+                        .max(10.0 * gap / cos);
+                    let phi = std::f64::consts::TAU * rng.next_f32() as f64;
+                    let dir = direction(f.n, f.t1, f.t2, cos.acos().to_degrees(), phi);
+                    let p = (centre + dir * dist).as_vec3();
+                    let Some(ls) = light.sample(&g, p, rng.next_f32(), rng.next_2d()) else {
+                        continue;
+                    };
+                    let ray = Ray::new(p, ls.d);
+                    let prim = ls.prim.expect("area light samples name their triangle");
+                    let Some(t_max) = g.t_short_of(&ray, prim) else {
+                        continue;
+                    };
+                    rays += 1;
+                    let occluded = g.occluded(&ray, 0.0, t_max);
+                    if occluded != with_blocker {
+                        if with_blocker {
+                            blockers_missed += 1;
+                        } else {
+                            self_occluded += 1;
+                        }
+                        first.get_or_insert(format!(
+                            "s {s:e} {label} blocker {with_blocker} cos {cos:e}: p {p:?} d {:?} dist {} t_max {t_max}",
+                            ls.d, ls.dist
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    eprintln!(
+        "shadow rays: {rays}, {self_occluded} occluded by the light itself, {blockers_missed} blockers missed"
+    );
+    assert_eq!(
+        (self_occluded, blockers_missed),
+        (0, 0),
+        "first: {}",
+        first.unwrap_or_default()
     );
 }
 
@@ -376,56 +497,123 @@ material = "glow"
     let truth = (-0.5 / cos).exp();
     let out = common::render(&scene);
     let n = out.image.samples.iter().map(|&s| s as f64).sum::<f64>();
-    let mean = out.image.mean.iter().map(|p| p[0] as f64).sum::<f64>() / out.image.mean.len() as f64;
+    let mean =
+        out.image.mean.iter().map(|p| p[0] as f64).sum::<f64>() / out.image.mean.len() as f64;
     let stderr = (truth * (1.0 - truth) / n).sqrt();
     let z = (mean - truth) / stderr;
     eprintln!("slab transmittance: {mean:.5} vs exp(-tau) {truth:.5}: z = {z:.2}");
-    assert!(z.abs() <= 4.0, "transmittance {mean} vs {truth}: z = {z:.2}");
+    assert!(
+        z.abs() <= 4.0,
+        "transmittance {mean} vs {truth}: z = {z:.2}"
+    );
 }
 
-/// A white furnace in the slab: albedo 1, in a uniform environment of
-/// radiance 1, renders 1 everywhere. Paths that scatter close to a face and
-/// miss it random-walk in the unbounded medium outside (issue 9); the depth
-/// cap of 1000 scattering events (never reached by a path that stays in a
-/// slab of optical thickness 1: it escapes with probability above 1/4 at
-/// each event) turns that into lost energy instead of an endless render.
-/// Rays per path are printed.
+/// A camera 1e-3 inside the slab, below its top face, looking out at 60
+/// degrees from the normal at an environment of radiance 1: the camera rays
+/// start in the medium close to a face and must find it, so the image reads
+/// `exp(-sigma_a h / cos 60)`, `h = 1e-3`, not the zero of a ray that misses
+/// the face and runs on through the medium (which has no bounds) forever.
 #[test]
-fn a_white_furnace_in_the_large_slab_renders_one() {
+fn a_camera_just_inside_the_large_slab_sees_out_of_it() {
     let text = format!(
         r#"
 [render]
 width = 4
 height = 4
-spp = 256
-max_depth = 1000
+spp = 1024
 [camera]
 type = "orthographic"
-from = [0.0, 5.0, 0.0]
-at = [0.0, 0.0, 0.0]
-up = [0.0, 0.0, 1.0]
-width = 10.0
+from = [0.0, -1e-3, 0.0]
+at = [0.8660254, 0.499, 0.0]
+width = 1e-4
+medium = "slab"
 [media.slab]
 type = "homogeneous"
-sigma_a = 0.0
-sigma_s = 1.0
+sigma_a = 0.5
+sigma_s = 0.0
 [[lights]]
 type = "environment"
 radiance = 1.0
 {SLAB}"#
     );
+    let (scene, out) = common::render_str(&text, &voltrace::scene::Overrides::default());
+    let cos = scene.camera.forward.y as f64;
+    // Each camera ray starts at its own depth (the image plane is tilted):
+    // the truth is the mean over pixels of exp(-sigma_a depth / cos).
+    let mut truth = 0.0;
+    for y in 0..4 {
+        for x in 0..4 {
+            let o = scene
+                .camera
+                .ray(voltrace::math::Vec2::new(x as f32 + 0.5, y as f32 + 0.5))
+                .o;
+            truth += (-0.5 * -(o.y as f64) / cos).exp() / 16.0;
+        }
+    }
+    let n = out.image.samples.iter().map(|&s| s as f64).sum::<f64>();
+    let mean = out.image.mean.iter().map(|p| p[0] as f64).sum::<f64>() / 16.0;
+    let stderr = (truth * (1.0 - truth) / n).sqrt();
+    let z = (mean - truth) / stderr;
+    eprintln!("camera inside the slab: {mean:.6} vs {truth:.6}: z = {z:.2}");
+    assert!(z.abs() <= 4.0, "{mean} vs {truth}: z = {z:.2}");
+}
+
+/// Single scattering from the slab (optical thickness 10, albedo 0.8,
+/// isotropic) under a directional light at 60 degrees from the normal, seen
+/// at 30 degrees: the finite-slab form of Seeliger's law,
+/// `L = E w p mu_i / (mu_i + mu_o) (1 - exp(-tau (1/mu_i + 1/mu_o)))`
+/// (REFERENCE.md sec. 6), checked per pixel by a Sidak-corrected z-test. A
+/// shadow ray from a scattering point within the old error bound (~1.7e-3)
+/// of the top face misses it at this angle and finds no end to the medium;
+/// at a mean free path of 0.1 that is ~6% of the light.
+#[test]
+fn single_scattering_from_the_large_slab_obeys_seeliger() {
+    let (ti, tv) = (60f64.to_radians(), 30f64.to_radians());
+    let light = [ti.sin(), -ti.cos(), 0.0];
+    // The camera looks along -eye from 10 units away, in the plane x = 0.
+    let eye = [0.0, 10.0 * tv.cos(), 10.0 * tv.sin()];
+    let text = format!(
+        r#"
+[render]
+width = 4
+height = 4
+spp = 8192
+max_depth = 1
+[camera]
+type = "orthographic"
+from = [{}, {}, {}]
+at = [0.0, 0.0, 0.0]
+width = 0.5
+[media.slab]
+type = "homogeneous"
+sigma_a = 2.0
+sigma_s = 8.0
+phase = {{ type = "isotropic" }}
+[[lights]]
+type = "directional"
+direction = [{}, {}, {}]
+irradiance = 1.5
+{SLAB}"#,
+        eye[0], eye[1], eye[2], light[0], light[1], light[2]
+    );
     let (_, out) = common::render_str(&text, &voltrace::scene::Overrides::default());
-    let one = voltrace::film::Image {
-        mean: vec![[1.0; 3]; 16],
+    let (mu_i, mu_o) = (ti.cos(), tv.cos());
+    let truth = 1.5 * 0.8 / (4.0 * std::f64::consts::PI) * mu_i / (mu_i + mu_o)
+        * (1.0 - (-10.0 * (1.0 / mu_i + 1.0 / mu_o)).exp());
+    let flat = |v: f64| voltrace::film::Image {
+        mean: vec![[v as f32; 3]; 16],
         variance: vec![[0.0; 3]; 16],
         ..out.image.clone()
     };
-    let z = voltrace::stats::z_test(&out.image, &one, 0.01, 0.0);
-    let rays = out.counters.rays as f64 / out.counters.paths as f64;
+    let z = voltrace::stats::z_test(&out.image, &flat(truth), 0.01, 0.0);
+    let mean = out.image.mean.iter().map(|p| p[0] as f64).sum::<f64>() / 16.0;
     eprintln!(
-        "white furnace slab: worst |z| {:.2} (threshold {:.2}), {rays:.1} rays per path",
+        "slab single scattering: mean {mean:.5} vs {truth:.5} ({:+.2}%), worst |z| {:.2} (threshold {:.2})",
+        100.0 * (mean / truth - 1.0),
         z.worst_z.abs(),
         z.threshold
     );
     assert!(z.passed, "{z:?}");
+    // The same harness rejects a 3% error.
+    assert!(!voltrace::stats::z_test(&out.image, &flat(1.03 * truth), 0.01, 0.0).passed);
 }

@@ -166,7 +166,11 @@ const VOLPATH: &str = "spp = 2048\nmax_depth = 1\n";
 /// zero variance (a floor lit by a directional light renders the same value
 /// with every sample) and differ by rounding.
 fn rounding_floor(reference: &Image) -> f64 {
-    let max = reference.mean.iter().flatten().fold(0.0f32, |a, &b| a.max(b));
+    let max = reference
+        .mean
+        .iter()
+        .flatten()
+        .fold(0.0f32, |a, &b| a.max(b));
     1000.0 * 2f64.powi(-24) * max as f64
 }
 
@@ -200,7 +204,9 @@ fn check_light(light: LightKind, dim_clear: f64, dim_fog: f64) {
             let z = worst_z(&img, &reference);
             eprintln!("  scale {k:e}: worst |z| {z:.2}, mean {:.4}", mean(&img));
             if z > thr {
-                failed.push(format!("medium {medium} scale {k:e}: |z| {z:.2} > {thr:.2}"));
+                failed.push(format!(
+                    "medium {medium} scale {k:e}: |z| {z:.2} > {thr:.2}"
+                ));
             }
         }
         // The harness must see a deliberately wrong input: the same scene
@@ -214,7 +220,10 @@ fn check_light(light: LightKind, dim_clear: f64, dim_fog: f64) {
             "{light:?} medium {medium}: a light {dim} dimmer passed (|z| {z:.2})"
         );
     }
-    assert!(failed.is_empty(), "{light:?}: scale changes the image: {failed:?}");
+    assert!(
+        failed.is_empty(),
+        "{light:?}: scale changes the image: {failed:?}"
+    );
 }
 
 // The wrong inputs: 2% dimmer without the medium; with it the pixels'
@@ -276,16 +285,24 @@ fn raymarch_is_scale_invariant() {
                 "raymarch {light:?} medium {medium}: mean {:.4}; 2% dimmer: {w:.1} x tolerance",
                 mean(&reference)
             );
-            assert!(w > 1.0, "{light:?} medium {medium}: a 2% dimmer light passed");
+            assert!(
+                w > 1.0,
+                "{light:?} medium {medium}: a 2% dimmer light passed"
+            );
             for k in SCALES.into_iter().filter(|&k| k != 1.0) {
                 let img = render(&scene(k, light, medium, 1.0, STEP, ""), &rm);
                 let w = worst(&img);
                 eprintln!("  scale {k:e}: {w:.3} x tolerance, mean {:.4}", mean(&img));
                 if w > 1.0 {
-                    failed.push(format!("{light:?} medium {medium} scale {k:e}: {w:.2} x tolerance"));
+                    failed.push(format!(
+                        "{light:?} medium {medium} scale {k:e}: {w:.2} x tolerance"
+                    ));
                 }
             }
         }
     }
-    assert!(failed.is_empty(), "scale changes the ray-marched image: {failed:?}");
+    assert!(
+        failed.is_empty(),
+        "scale changes the ray-marched image: {failed:?}"
+    );
 }

@@ -12,12 +12,21 @@
 //!
 //! ## Range semantics
 //!
-//! A hit at parameter `t` is reported iff `t_min < t < t_max` (both strict).
-//! `t` is in units of the ray direction's length (a distance when it is unit).
-//! Rays that start on a surface should either offset their origin with
-//! [`super::offset_ray_origin`] and use `t_min = 0`, or keep the origin and
-//! pass a `t_min` larger than the self-intersection error; the surface they
-//! start on is otherwise hit again at `t ~ 0`, with either sign.
+//! A hit at parameter `t` is reported iff `t_min < t < t_max` (both strict)
+//! and the triangle's plane is certainly in front of the origin. `t` is in
+//! units of the ray direction's length (a distance when it is unit). Whether
+//! the ray passes through a triangle is decided by the f32 watertight edge
+//! test; `t` itself is the distance to the triangle's plane computed in f64
+//! with an error bound ([`plane_crossing`]), so it is accurate to about
+//! 1e-15 of the coordinates whatever the size of the triangle: a ray that
+//! starts any representable distance off a surface finds it (issue 9: with
+//! the f32 `t` of the watertight paper and its conservative error bound,
+//! rays starting within ~1e-6 of a large triangle's size from it, at more
+//! than 45 degrees from its normal, missed it). Rays that leave a surface
+//! start at [`super::SurfaceHit::spawn_origin`] (the hit point moved off the
+//! plane by more than its rounding error) with `t_min = 0`; the surface they
+//! leave is then behind them. A ray started exactly on a plane sees `t = 0`
+//! within rounding there, which is never reported.
 //!
 //! Degenerate triangles (zero or non-finite area) are left out of the tree and
 //! are never hit. An empty triangle list gives an accelerator that never hits.
@@ -44,7 +53,8 @@ use crate::math::Ray;
 /// A ray-triangle hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
-    /// Ray parameter of the hit, `t_min < t < t_max`.
+    /// Ray parameter of the hit, `t_min < t < t_max`: the f64 distance to
+    /// the triangle's plane ([`plane_crossing`]) rounded to f32.
     pub t: f32,
     /// Index of the triangle in the list the accelerator was built from.
     pub prim: u32,
@@ -507,6 +517,72 @@ mod tests {
             assert!(
                 a.intersect(&ray, 0.0, f32::INFINITY).is_some(),
                 "leak at {s}"
+            );
+        }
+    }
+
+    #[test]
+    fn plane_crossing_is_accurate_and_its_bound_holds() {
+        // A plane z = c: the exact crossing (c - o.z) / d.z is computed in
+        // f64 with one rounding; the bound must contain it and be tiny
+        // compared with the coordinates, for triangles of any size.
+        let mut worst = 0.0f64;
+        for size in [1e-3f32, 1.0, 2000.0, 1e6] {
+            for c in [0.0f32, 0.37, -1234.5] {
+                let tri = [
+                    Vec3::new(-size, -size, c),
+                    Vec3::new(size, -size, c),
+                    Vec3::new(0.0, size, c),
+                ];
+                for (o, d) in [
+                    (
+                        Vec3::new(0.1, 0.2, c + 1e-3),
+                        Vec3::new(0.7, 0.1, -0.7).normalize(),
+                    ),
+                    (
+                        Vec3::new(-300.0, 5.0, c - 2.0),
+                        Vec3::new(-0.3, 0.2, 0.9).normalize(),
+                    ),
+                    (
+                        Vec3::new(1e3, 1e3, c + 1e-6 * c.abs().max(1.0)),
+                        Vec3::new(0.99, 0.0, -0.01).normalize(),
+                    ),
+                ] {
+                    let (t, err) = plane_crossing(tri, o, d).unwrap();
+                    let exact = (c as f64 - o.z as f64) / d.z as f64;
+                    assert!(
+                        (t - exact).abs() <= err + 1e-16 * exact.abs(),
+                        "{t} {exact} {err}"
+                    );
+                    assert!(t > err, "the sign of {t} +- {err} is not known");
+                    let scale = (o.length() + size + t as f32) as f64 / (d.z as f64).abs();
+                    worst = worst.max(err / scale);
+                }
+            }
+        }
+        assert!(worst < 1e-14, "bound {worst:e} of the coordinates");
+        // Parallel to the plane: no crossing.
+        let tri = [Vec3::ZERO, Vec3::X, Vec3::Y];
+        assert!(plane_crossing(tri, Vec3::Z, Vec3::X).is_none());
+    }
+
+    #[test]
+    fn large_triangles_are_hit_from_tiny_distances_at_grazing_angles() {
+        // The case of issue 9: a 2000-unit triangle, origins 1e-6 above it,
+        // rays at 46..89 degrees from the normal (the f32 distance and its
+        // error bound rejected every one of these).
+        let a = Accel::new(&[[
+            Vec3::new(-1000.0, 0.0, -1000.0),
+            Vec3::new(1000.0, 0.0, -1000.0),
+            Vec3::new(0.0, 0.0, 1000.0),
+        ]]);
+        for deg in [46.0f32, 60.0, 80.0, 89.0] {
+            let (s, c) = deg.to_radians().sin_cos();
+            let ray = Ray::new(Vec3::new(3.0, 1e-6, 7.0), Vec3::new(s, -c, 0.0));
+            let h = a.intersect(&ray, 0.0, f32::INFINITY);
+            assert!(
+                h.is_some_and(|h| (h.t - 1e-6 / c).abs() < 1e-6 * h.t),
+                "{deg}: {h:?}"
             );
         }
     }
