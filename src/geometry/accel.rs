@@ -140,7 +140,8 @@ pub fn plane_crossing(tri: [Vec3; 3], o: Vec3, d: Vec3) -> Option<(f64, f64)> {
     let num = n.dot(w);
     let den = n.dot(d);
     let den_err = gamma64(7) * big_n.dot(d.abs());
-    if !(den.abs() > den_err) {
+    // (NaN, from a NaN direction, fails too.)
+    if den.is_nan() || den.abs() <= den_err {
         return None;
     }
     let t = num / den;
@@ -219,7 +220,7 @@ impl Shear {
             self.o.into(),
             self.d.into(),
         )?;
-        if !(t > err) {
+        if t.is_nan() || t <= err {
             return None;
         }
         let t = t as f32;

@@ -5,6 +5,24 @@
 //! `normalize((v1 - v0) x (v2 - v0))` ("as wound"); closed meshes are wound so
 //! that it points outward. Ray hits are reported for `t_min < t < t_max`
 //! (see [`accel`]).
+//!
+//! ## Rounding, and no absolute distances
+//!
+//! Nothing here uses an absolute epsilon, so a scene renders the same image
+//! at any scale (issue 9; `tests/scale_invariance.rs`):
+//!
+//! - the triangle test's distances are f64 plane crossings with an error
+//!   bound ([`accel::plane_crossing`]), accurate to ~1e-15 of the
+//!   coordinates, so a ray that starts any representable distance off a
+//!   surface finds it (`tests/near_surface_rays.rs`);
+//! - hit points are computed in f64 and carry a bound on their rounding
+//!   error ([`SurfaceHit::p_error`], about half an f32 ulp);
+//! - rays leaving a surface start at [`SurfaceHit::spawn_origin`], the hit
+//!   point moved off the surface by more than that bound, so the surface is
+//!   behind them;
+//! - shadow rays toward a point on an area light stop at
+//!   [`Geometry::t_short_of`] its triangle, where the triangle test itself
+//!   would find the light's plane, instead of at a shortened distance.
 
 pub mod accel;
 pub mod mesh;
@@ -170,7 +188,7 @@ impl Geometry {
     pub fn t_short_of(&self, ray: &Ray, prim: u32) -> Option<f32> {
         let (t, err) = accel::plane_crossing(self.tris[prim as usize], ray.o, ray.d)?;
         let lower = t - err;
-        if !(lower > 0.0) {
+        if lower.is_nan() || lower <= 0.0 {
             return None;
         }
         // Rounded to nearest, then one f32 down: strictly below `lower`, and
@@ -199,7 +217,8 @@ impl Geometry {
     }
 
     /// True if any surface lies at `t_min < t < t_max` (shadow rays: pass the
-    /// distance to the light, shortened if the light is itself a surface).
+    /// distance to a point light, or [`Geometry::t_short_of`] the triangle of
+    /// a point sampled on an area light).
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         self.accel.occluded(ray, t_min, t_max)
     }
