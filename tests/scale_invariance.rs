@@ -229,7 +229,10 @@ fn check_light(light: LightKind, dim_clear: f64, dim_fog: f64) {
 // The wrong inputs: 2% dimmer without the medium; with it the pixels'
 // relative standard errors are 1-2% at this sample count (the fog's
 // free-flight sampling), so a 10% dimmer light is what the harness resolves
-// there. The bugs of issue 9 gave |z| of 12 to 200 in these scenes.
+// there. Before the fix of issue 9 these comparisons gave |z| of 90 to 295
+// for the area light at the scales 1e-4 and 1e-2, and 23 to 94 with the
+// medium at 1e-4 for every light; point and directional lights without the
+// medium, and the scales 1e2 and 1e4, were unaffected.
 
 #[test]
 fn area_light_is_scale_invariant() {
