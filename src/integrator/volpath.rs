@@ -109,7 +109,6 @@
 use super::Counters;
 use super::transport::{direct_light, emission_weight};
 use crate::estimator::{self, FreeFlight, PathChannels};
-use crate::geometry::offset_ray_origin;
 use crate::math::{Ray, Rgb, max_component};
 use crate::medium::Medium;
 use crate::sampling::Sampler;
@@ -384,7 +383,7 @@ pub fn radiance_observed(
             if use_media {
                 medium = scene.medium_after(&h, ray.d, medium);
             }
-            ray = Ray::new(offset_ray_origin(h.p, h.ng, ray.d), ray.d);
+            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;
         }
 
@@ -409,7 +408,7 @@ pub fn radiance_observed(
             * direct_light(
                 scene,
                 h.p,
-                Some(h.ng),
+                Some(&h),
                 medium,
                 use_media,
                 |d| {
@@ -430,7 +429,7 @@ pub fn radiance_observed(
         path.beta *= bs.weight;
         scatter_pdf = bs.pdf;
         prev_p = h.p;
-        ray = Ray::new(offset_ray_origin(h.p, h.ng, bs.d_out), bs.d_out);
+        ray = Ray::new(h.spawn_origin(bs.d_out), bs.d_out);
         if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
             break;
         }
