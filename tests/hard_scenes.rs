@@ -9,9 +9,7 @@
 //! work and no non-finite sample: every path traced, zero non-finite
 //! samples, finite pixels, no stuck path, no majorant violation, and rays
 //! and density lookups per path below generous bounds (counters, never wall
-//! time). One test per scene, so that the scenes that fail today because of
-//! an item another branch fixes are marked `#[ignore]` with the reason, and
-//! can be enabled one by one.
+//! time). One test per scene, so that a failure names its scene.
 
 mod common;
 
@@ -135,7 +133,6 @@ hard_scenes! {
     ray_march_transmittance_fine_step => "ray-march-transmittance-fine-step",
     rayleigh => "rayleigh",
     raymarch_unbounded_medium => "raymarch-unbounded-medium",
-    #[ignore = "issue 9, ray marcher (other branch): with cutoff_transmittance = 0 a camera ray in an unbounded medium is marched forever"]
     raymarch_unbounded_medium_no_cutoff => "raymarch-unbounded-medium-no-cutoff",
     residual_ratio_global_dense_grid => "residual-ratio-global-dense-grid",
     scale_1e_minus_4 => "scale-1e-4",
@@ -148,7 +145,6 @@ hard_scenes! {
     tiny_two_sided_lamp => "tiny-two-sided-lamp",
     unbiased_ray_march_dense_grid => "unbiased-ray-march-dense-grid",
     volpath_unbounded_medium => "volpath-unbounded-medium",
-    #[ignore = "issue 9, estimators (other branch): Russian roulette survives with min(1, max(beta)) = 1 forever in an albedo-1 closed box at unlimited depth, so no path ends"]
     white_furnace_box => "white-furnace-box",
     zero_density_grid => "zero-density-grid",
     zero_density_homogeneous => "zero-density-homogeneous",

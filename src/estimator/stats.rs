@@ -16,7 +16,8 @@
 ///   guaranteed unbiased (delta tracking) or has weights outside [0, 1] (ratio
 ///   tracking). Never silently ignored: reported by [`MediumStats::summary`].
 /// - `free_flights` / `transmittance_estimates`: calls.
-#[derive(Clone, Copy, Default, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Default, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct MediumStats {
     /// Density field evaluations.
     pub density_lookups: u64,
