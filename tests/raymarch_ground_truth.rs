@@ -478,7 +478,7 @@ fn settings_that_could_not_finish_are_refused_at_load() {
     assert!(
         e.contains("bad.toml")
             && e.contains("raymarch.step")
-            && e.contains("0.0000001")
+            && e.contains("step = 1e-7")
             && e.contains("max_steps"),
         "{e}"
     );

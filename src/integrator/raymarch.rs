@@ -92,20 +92,23 @@ use std::f32::consts::PI;
 /// its tail would need more steps (`3 D / step`, `D` the diagonal of the
 /// bounds and the camera position). Errors name the key and the value.
 ///
-/// The step is checked only when `used` (the ray marcher is the integrator):
-/// a volpath scene many times larger than the default step is not refused
-/// over a setting it never reads.
+/// The step is checked only when the ray marcher is the integrator
+/// (`step_key`: the step's name as the user gave it, `raymarch.step` or
+/// `--step`): a volpath scene many times larger than the default step is not
+/// refused over a setting it never reads.
 pub fn resolve(
     mut rm: RayMarchSettings,
-    used: bool,
+    step_key: Option<&str>,
     geometry: &Geometry,
     lights: &[Light],
     media: &[Medium],
     camera_position: Vec3,
 ) -> Result<RayMarchSettings, KeyError> {
+    let used = step_key.is_some();
+    let key = step_key.unwrap_or("raymarch.step");
     if used && !(rm.step.is_finite() && rm.step > 0.0) {
         return Err(KeyError::new(
-            "raymarch.step",
+            key,
             rm.step,
             "must be a finite number > 0",
         ));
@@ -134,7 +137,7 @@ pub fn resolve(
     let needed = 3.0 * diag / rm.step as f64;
     if used && needed > rm.max_steps as f64 {
         return Err(KeyError::new(
-            "raymarch.step",
+            key,
             rm.step,
             format!(
                 "too small for the scene: a camera ray across its bounds and the camera \

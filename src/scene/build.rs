@@ -398,20 +398,23 @@ fn check_raymarch_counts(m: &RayMarchSettings) -> Result<(), KeyError> {
 /// March steps against the size of the scene (see [`limits::step`]): the
 /// ray-march transmittance step when that estimator is used, the ray
 /// marcher's step when it is the integrator.
-fn check_steps(scene: &Scene, ov: &Overrides) -> Result<(), KeyError> {
+fn check_steps(
+    geometry: &Geometry,
+    media: &[crate::medium::Medium],
+    s: &RenderSettings,
+    ov: &Overrides,
+) -> Result<(), KeyError> {
     let mut lo = Vec3::splat(f32::INFINITY);
     let mut hi = Vec3::splat(f32::NEG_INFINITY);
-    let boxes = scene
-        .geometry
+    let boxes = geometry
         .bounds()
         .into_iter()
-        .chain(scene.media.iter().filter_map(|m| m.bounds()));
+        .chain(media.iter().filter_map(|m| m.bounds()));
     for (a, b) in boxes {
         lo = lo.min(a);
         hi = hi.max(b);
     }
     let diagonal = (hi - lo).length();
-    let s = &scene.settings;
     if let TransmittanceEstimator::RayMarching { step } = s.transmittance {
         let key = if ov.march_step.is_some() {
             "--march-step"
@@ -421,14 +424,18 @@ fn check_steps(scene: &Scene, ov: &Overrides) -> Result<(), KeyError> {
         limits::step(key, step, diagonal)?;
     }
     if s.integrator == IntegratorKind::RayMarch {
-        let key = if ov.raymarch_step.is_some() {
-            "--step"
-        } else {
-            "raymarch.step"
-        };
-        limits::step(key, s.raymarch.step, diagonal)?;
+        limits::step(raymarch_step_key(ov), s.raymarch.step, diagonal)?;
     }
     Ok(())
+}
+
+/// The name of the ray marcher's step as the user gave it.
+fn raymarch_step_key(ov: &Overrides) -> &'static str {
+    if ov.raymarch_step.is_some() {
+        "--step"
+    } else {
+        "raymarch.step"
+    }
 }
 
 fn material(key: &str, m: &MaterialDesc) -> Result<Material, KeyError> {
@@ -757,10 +764,11 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     let camera = camera(&desc.camera, &settings)?;
     let camera_medium = medium_ref("camera.medium", &desc.camera.medium, &medium_ids)?;
     let mut settings = settings;
+    check_steps(&geometry, &media, &settings, ov)?;
     let marched = settings.integrator == IntegratorKind::RayMarch;
     settings.raymarch = raymarch::resolve(
         settings.raymarch,
-        marched,
+        marched.then_some(raymarch_step_key(ov)),
         &geometry,
         &lights,
         &media,
@@ -780,7 +788,6 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         warnings: Vec::new(),
     };
     check_camera_medium(&scene)?;
-    check_steps(&scene, ov)?;
     Ok(scene)
 }
 
