@@ -8,6 +8,10 @@ use crate::math::Rgb;
 
 /// A weight or coefficient with one (grey) or three (RGB) channels.
 pub trait Channels: Copy + std::fmt::Debug {
+    /// Number of channels (1 grey, 3 RGB).
+    const N: usize;
+    /// Channel `i` (`i < N`).
+    fn channel(self, i: usize) -> f32;
     /// All channels `v`.
     fn splat(v: f32) -> Self;
     /// Channel-wise product.
@@ -29,6 +33,11 @@ pub trait Channels: Copy + std::fmt::Debug {
 }
 
 impl Channels for f32 {
+    const N: usize = 1;
+    #[inline]
+    fn channel(self, _i: usize) -> f32 {
+        self
+    }
     #[inline]
     fn splat(v: f32) -> Self {
         v
@@ -68,6 +77,11 @@ impl Channels for f32 {
 }
 
 impl Channels for Rgb {
+    const N: usize = 3;
+    #[inline]
+    fn channel(self, i: usize) -> f32 {
+        self[i]
+    }
     #[inline]
     fn splat(v: f32) -> Self {
         Rgb::splat(v)

@@ -34,6 +34,7 @@ pub mod spectral;
 pub mod stats;
 pub mod tracking;
 pub mod unbiased_march;
+pub mod weight;
 
 pub use crate::medium::majorant::MajorantKind;
 pub use residual::ResidualControl;

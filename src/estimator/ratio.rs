@@ -10,14 +10,19 @@
 //!   of `1 - sigma_t,c / sigma_maj`.
 //! - **Bias:** none, even if the majorant is too low (weights then leave
 //!   [0, 1] and the variance grows; such collisions are counted as violations).
-//! - **Cost:** about `tau_maj` density lookups over the whole segment (it
-//!   never stops early, except when every weight is exactly 0, e.g. at
-//!   `sigma_t = sigma_maj`); variance at most delta tracking's.
-//!   Underflows to 0 without NaN for huge optical depths.
+//! - **Cost:** about `tau_maj` density lookups over the whole segment; it
+//!   stops early when every weight is exactly 0 (e.g. at `sigma_t =
+//!   sigma_maj`) and, by Russian roulette on a weight below 2^-126 (played
+//!   before each lookup, unbiased; [`super::weight`]), after about
+//!   `88.3 sigma_maj / sigma_t` lookups in a dense medium however deep (in
+//!   expectation at most `int sigma_maj min(1, T(ta, t) / 2^-126) dt` when
+//!   the majorant holds). Variance at most delta tracking's. The weight is
+//!   carried in `f64`; never NaN or infinite.
 
 use super::MediumStats;
 use super::channels::Channels;
 use super::tracking::track;
+use super::weight::RunningWeight;
 use crate::medium::DensityField;
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
 use crate::sampling::Sampler;
@@ -38,26 +43,35 @@ pub fn transmittance<D: DensityField, C: Channels>(
     let k_max = k_t.max_channel();
     let grid = het.majorant();
     let (mut lookups, mut viol) = (0u64, 0u64);
-    let mut w = C::splat(1.0);
-    track(
+    let mut w = RunningWeight::new(k_t);
+    let stopped = track(
         grid,
         lr,
         ta,
         tb,
         |c| grid.max[c] * k_max,
         sampler,
-        |c, _| {
+        |c, s| {
+            if !w.survives(s) {
+                return Some(());
+            }
             let rho = field.density(c.p);
             lookups += 1;
-            let sigma_t = k_t.scale(rho);
-            if sigma_t.max_channel() > c.sigma_maj {
+            if rho * k_max > c.sigma_maj {
                 viol += 1;
             }
-            w = w.mul(C::splat(1.0).sub(sigma_t.scale(1.0 / c.sigma_maj)));
-            if w.is_zero() { Some(()) } else { None }
+            if w.apply(rho as f64 / c.sigma_maj as f64) {
+                Some(())
+            } else {
+                None
+            }
         },
     );
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
-    w
+    if stopped.is_some() {
+        C::splat(0.0)
+    } else {
+        w.value()
+    }
 }

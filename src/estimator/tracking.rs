@@ -7,7 +7,7 @@
 //! exponential steps with the cell's `sigma_maj` (1/scene-units). A step that
 //! leaves the cell is discarded and sampling restarts at the cell's exit with
 //! the next cell's majorant (exact by memorylessness). Cells with a zero
-//! majorant are skipped without random numbers. A step too short to change `t`
+//! majorant are skipped without random numbers (or density lookups). A step too short to change `t`
 //! in `f32` advances `t` by one ulp, so the loop always terminates (REFERENCE
 //! hard case 4).
 #![allow(
@@ -47,6 +47,23 @@ pub(crate) fn next_up(x: f32) -> f32 {
     }
 }
 
+/// What the walk of [`track_cells`] reports to its callback.
+#[derive(Clone, Copy, Debug)]
+pub enum Event {
+    /// A tentative collision.
+    Collision(Tentative),
+    /// The walk leaves majorant cell `cell` at world distance `t` (the cell's
+    /// exit, or `tb` for the last cell). Reported for every cell crossed,
+    /// including cells skipped for a zero majorant; cells are contiguous, so
+    /// the first starts at `ta` and each starts where the previous one ended.
+    CellExit {
+        /// Exit distance.
+        t: f32,
+        /// Majorant cell index.
+        cell: usize,
+    },
+}
+
 /// Run the null-collision loop over `[ta, tb]` of the local ray `lr` (already
 /// clipped to the unit cube). `sigma_maj_of(cell)` gives the majorant of a
 /// cell; `at_collision` returns `Some(r)` to stop the walk with `r`.
@@ -61,32 +78,57 @@ pub fn track<R>(
     sampler: &mut Sampler,
     mut at_collision: impl FnMut(&Tentative, &mut Sampler) -> Option<R>,
 ) -> Option<R> {
+    track_cells(grid, lr, ta, tb, sigma_maj_of, sampler, |e, s| match e {
+        Event::Collision(c) => at_collision(&c, s),
+        Event::CellExit { .. } => None,
+    })
+}
+
+/// The loop of [`track`], also reporting each cell exit (for estimators that
+/// integrate a per-cell quantity along the walk, like residual ratio
+/// tracking's control). `on_event` returns `Some(r)` to stop with `r`.
+#[inline(always)]
+pub fn track_cells<R>(
+    grid: &MajorantGrid,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sigma_maj_of: impl Fn(usize) -> f32,
+    sampler: &mut Sampler,
+    mut on_event: impl FnMut(Event, &mut Sampler) -> Option<R>,
+) -> Option<R> {
     for seg in grid.walk(lr.o, lr.d, ta, tb) {
         let sigma_maj = sigma_maj_of(seg.index);
-        if !(sigma_maj > 0.0) {
-            continue;
+        if sigma_maj > 0.0 {
+            let inv = 1.0 / sigma_maj;
+            let mut t = seg.t0;
+            loop {
+                let u = sampler.next_f32();
+                let t_new = t - (1.0 - u).ln() * inv;
+                if !(t_new < seg.t1) {
+                    break;
+                }
+                t = if t_new > t { t_new } else { next_up(t) };
+                if t >= seg.t1 {
+                    break;
+                }
+                let c = Tentative {
+                    t,
+                    p: lr.at(t),
+                    cell: seg.index,
+                    sigma_maj,
+                };
+                if let Some(r) = on_event(Event::Collision(c), sampler) {
+                    return Some(r);
+                }
+            }
         }
-        let inv = 1.0 / sigma_maj;
-        let mut t = seg.t0;
-        loop {
-            let u = sampler.next_f32();
-            let t_new = t - (1.0 - u).ln() * inv;
-            if !(t_new < seg.t1) {
-                break;
-            }
-            t = if t_new > t { t_new } else { next_up(t) };
-            if t >= seg.t1 {
-                break;
-            }
-            let c = Tentative {
-                t,
-                p: lr.at(t),
-                cell: seg.index,
-                sigma_maj,
-            };
-            if let Some(r) = at_collision(&c, sampler) {
-                return Some(r);
-            }
+        let exit = Event::CellExit {
+            t: seg.t1,
+            cell: seg.index,
+        };
+        if let Some(r) = on_event(exit, sampler) {
+            return Some(r);
         }
     }
     None
