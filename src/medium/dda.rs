@@ -12,6 +12,7 @@
 )]
 
 use crate::math::Vec3;
+use glam::DVec3;
 
 /// One cell crossing: the ray is inside cell `cell` for `t` in `[t0, t1]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -127,9 +128,29 @@ impl Iterator for Dda {
 /// Clip `[t0, t1]` of the ray `o + t d` to the unit cube `[0, 1]^3` (slab test).
 ///
 /// Zero direction components of either sign are handled without `0 * inf`; the
-/// result is `None` when the clipped range is empty. `t1` may be infinite.
+/// result is `None` when the clipped range is empty, and for NaN or infinite
+/// `o` or `d`, or a NaN `t0` or `t1`. `t1` may be infinite. The slabs are
+/// intersected in `f64` ([`clip_unit_cube_f64`]) and the ends rounded to the
+/// nearest `f32` (so they stay within `[t0, t1]`).
 #[inline]
 pub fn clip_unit_cube(o: Vec3, d: Vec3, t0: f32, t1: f32) -> Option<(f32, f32)> {
+    let (a, b) = clip_unit_cube_f64(o.as_dvec3(), d.as_dvec3(), t0 as f64, t1 as f64)?;
+    let (a, b) = (a as f32, b as f32);
+    if a < b { Some((a, b)) } else { None }
+}
+
+/// [`clip_unit_cube`] in `f64`: the entry and exit of `o + t d` through the
+/// unit cube's slabs, intersected with `[t0, t1]`.
+///
+/// Each slab end `(face - o_a) / d_a` is one subtraction and one division, so
+/// its relative error is a few units of `2^-53` of `(|o_a| + 1) / |d_a|`
+/// (the conditioning of a grazing slab: small `|d_a|` amplifies the error of
+/// `o_a`, which is why the medium transform and this clip run in `f64`).
+#[inline]
+pub fn clip_unit_cube_f64(o: DVec3, d: DVec3, t0: f64, t1: f64) -> Option<(f64, f64)> {
+    if !(o.is_finite() && d.is_finite()) {
+        return None;
+    }
     let mut near = t0;
     let mut far = t1;
     for a in 0..3 {
@@ -139,14 +160,18 @@ pub fn clip_unit_cube(o: Vec3, d: Vec3, t0: f32, t1: f32) -> Option<(f32, f32)> 
             }
             continue;
         }
-        let inv = 1.0 / d[a];
-        let (mut ta, mut tb) = ((0.0 - o[a]) * inv, (1.0 - o[a]) * inv);
+        let (mut ta, mut tb) = ((0.0 - o[a]) / d[a], (1.0 - o[a]) / d[a]);
         if ta > tb {
             std::mem::swap(&mut ta, &mut tb);
         }
-        near = near.max(ta);
-        far = far.min(tb);
+        if ta > near {
+            near = ta;
+        }
+        if tb < far {
+            far = tb;
+        }
     }
+    // Also `None` for a NaN t0 or t1.
     if near < far { Some((near, far)) } else { None }
 }
 
@@ -200,5 +225,21 @@ mod tests {
             .is_none()
         );
         assert!(clip_unit_cube(Vec3::new(0.5, 0.5, 0.5), Vec3::X, 0.0, 0.0).is_none());
+    }
+
+    #[test]
+    fn clip_rejects_nan_and_infinite_input() {
+        let o = Vec3::new(-1.0, 0.5, 0.5);
+        for (o, d, t0, t1) in [
+            (o, Vec3::new(f32::NAN, 0.0, 0.0), 0.0, 9.0),
+            (o, Vec3::new(1.0, f32::NAN, 0.0), 0.0, 9.0),
+            (Vec3::new(f32::NAN, 0.5, 0.5), Vec3::X, 0.0, 9.0),
+            (Vec3::new(f32::INFINITY, 0.5, 0.5), -Vec3::X, 0.0, 9.0),
+            (o, Vec3::new(f32::INFINITY, 0.0, 0.0), 0.0, 9.0),
+            (o, Vec3::X, f32::NAN, 9.0),
+            (o, Vec3::X, 0.0, f32::NAN),
+        ] {
+            assert_eq!(clip_unit_cube(o, d, t0, t1), None, "{o} {d} {t0} {t1}");
+        }
     }
 }

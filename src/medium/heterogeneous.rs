@@ -2,17 +2,23 @@
 //! times per-density coefficients, with a majorant grid built at load time.
 
 use super::MediumParams;
-use super::dda::clip_unit_cube;
+use super::dda::clip_unit_cube_f64;
 use super::density::Density;
 use super::majorant::{MajorantGrid, MajorantKind};
 use crate::math::{Ray, Rgb, Vec3};
 use crate::phase::PhaseFunction;
-use glam::Affine3A;
+use glam::{Affine3A, DAffine3};
 
 /// World placement of the medium's local unit cube `[0, 1]^3`.
+///
+/// The world-to-local map is inverted and applied in `f64`: on a ray that
+/// grazes a face at angle `a`, an error `e` in the local origin moves the entry
+/// by `e / sin(a)`, so the `f32` transform (`e` ~ 1e-7 of the origin's
+/// coordinates) put the entry of a ray 1e-4 rad under a face 2e-3 late.
 #[derive(Clone, Copy, Debug)]
 pub struct Placement {
     world_to_local: Affine3A,
+    world_to_local_f64: DAffine3,
     local_to_world: Affine3A,
 }
 
@@ -25,15 +31,35 @@ impl Placement {
 
     /// A full affine map from the local unit cube to the world (must be invertible).
     pub fn from_local_to_world(local_to_world: Affine3A) -> Self {
+        let l2w = local_to_world.matrix3;
+        let l2w = DAffine3::from_cols(
+            l2w.x_axis.as_dvec3(),
+            l2w.y_axis.as_dvec3(),
+            l2w.z_axis.as_dvec3(),
+            local_to_world.translation.as_dvec3(),
+        );
+        let w2l = l2w.inverse();
         Self {
-            world_to_local: local_to_world.inverse(),
+            world_to_local: Affine3A::from_cols(
+                w2l.matrix3.x_axis.as_vec3().into(),
+                w2l.matrix3.y_axis.as_vec3().into(),
+                w2l.matrix3.z_axis.as_vec3().into(),
+                w2l.translation.as_vec3().into(),
+            ),
+            world_to_local_f64: w2l,
             local_to_world,
         }
     }
 
-    /// World to local unit-cube coordinates.
+    /// World to local unit-cube coordinates (the `f64` inverse, rounded).
     pub fn world_to_local(&self) -> Affine3A {
         self.world_to_local
+    }
+
+    /// World to local unit-cube coordinates in `f64` (the inverse of
+    /// [`Self::local_to_world`] computed in `f64`).
+    pub fn world_to_local_f64(&self) -> DAffine3 {
+        self.world_to_local_f64
     }
 
     /// Local unit cube to world.
@@ -197,26 +223,49 @@ impl Heterogeneous {
         self.chromatic
     }
 
-    /// The world ray in local coordinates.
+    /// The world ray in local coordinates (transformed in `f64`, rounded once).
     #[inline]
     pub fn local_ray(&self, ray: &Ray) -> LocalRay {
+        let m = &self.placement.world_to_local_f64;
         LocalRay {
-            o: self.placement.world_to_local.transform_point3(ray.o),
-            d: self.placement.world_to_local.transform_vector3(ray.d),
+            o: m.transform_point3(ray.o.as_dvec3()).as_vec3(),
+            d: m.transform_vector3(ray.d.as_dvec3()).as_vec3(),
         }
     }
 
     /// The local ray and the part of `[t0, t1]` inside the cube, if any.
+    ///
+    /// The transform and the slab clip run in `f64` and the ends are rounded
+    /// to the nearest `f32` once, so each end is within half an `f32` ulp of
+    /// itself (`2^-24 |t|`) plus the `f64` clip's error (a few `2^-53` of
+    /// `(|o_a| + 1) / |d_a|` in local units, for the slab of axis `a` that
+    /// sets it: ~1e-12 relative on a ray 1e-4 rad under a face), however
+    /// grazing the ray. `None` for NaN or infinite rays (see
+    /// [`clip_unit_cube_f64`]).
     #[inline]
     pub fn segment(&self, ray: &Ray, t0: f32, t1: f32) -> Option<(LocalRay, f32, f32)> {
-        let lr = self.local_ray(ray);
-        clip_unit_cube(lr.o, lr.d, t0, t1).map(|(a, b)| (lr, a, b))
+        let m = &self.placement.world_to_local_f64;
+        let o = m.transform_point3(ray.o.as_dvec3());
+        let d = m.transform_vector3(ray.d.as_dvec3());
+        let (a, b) = clip_unit_cube_f64(o, d, t0 as f64, t1 as f64)?;
+        let (a, b) = (a as f32, b as f32);
+        if !(a < b) {
+            return None;
+        }
+        let lr = LocalRay {
+            o: o.as_vec3(),
+            d: d.as_vec3(),
+        };
+        Some((lr, a, b))
     }
 
     /// Density (scale not applied) at a world point; 0 outside the cube.
     pub fn density_at(&self, p: Vec3) -> f32 {
-        self.density
-            .density(self.placement.world_to_local.transform_point3(p))
+        let local = self
+            .placement
+            .world_to_local_f64
+            .transform_point3(p.as_dvec3());
+        self.density.density(local.as_vec3())
     }
 
     /// Optical depth per channel of the world segment, deterministic (see
