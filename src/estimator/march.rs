@@ -12,7 +12,10 @@
 //!   along the ray (twice differentiable, or piecewise so with finitely many
 //!   kinks, like trilinear grids); exact for constant and linear densities.
 //!   Halving the step divides the error by about 4.
-//! - **Cost:** `n` lookups (at most 2^24, a guard against a zero step).
+//! - **Cost:** `n` lookups (at most 2^24, a guard against a zero step). The
+//!   segment is the medium's clipped one, so `t_max = inf` costs
+//!   `ceil(chord / step)`; an unbounded segment handed in directly gives 0
+//!   without lookups.
 #![allow(
     clippy::neg_cmp_op_on_partial_ord,
     reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
@@ -39,6 +42,11 @@ pub fn transmittance<D: DensityField, C: Channels>(
     let len = (tb - ta) as f64;
     if !(len > 0.0) {
         return C::splat(1.0);
+    }
+    if !len.is_finite() {
+        // Not reached through `transmittance`, which clips to the medium's
+        // finite box: an unbounded segment is an invalid query (0, no lookups).
+        return C::splat(0.0);
     }
     let n = ((len / step as f64).ceil() as u64).clamp(1, MAX_STEPS);
     let dt = len / n as f64;

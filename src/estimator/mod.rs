@@ -10,6 +10,12 @@
 //! loops; chromatic ones carry per-channel weights over one walk with the
 //! max-channel majorant. Nothing allocates per call.
 //!
+//! Inputs are checked first ([`query`]): a NaN or infinite origin or
+//! direction, a zero direction, a NaN `t` or an infinite `t_min` give
+//! transmittance 0 (free flights escape with weight 0), without lookups; an
+//! empty segment (`t_min >= t_max`) gives 1; a non-unit direction is rescaled
+//! so `t` stays the caller's parameter. Nothing returns NaN.
+//!
 //! Homogeneous media always use the closed form ([`closed_form`]), whatever
 //! estimator is named: it has zero variance for transmittance and samples
 //! distances exactly.
@@ -28,6 +34,7 @@ pub mod channels;
 pub mod closed_form;
 pub mod delta;
 pub mod march;
+pub mod query;
 pub mod ratio;
 pub mod residual;
 pub mod spectral;
@@ -183,7 +190,10 @@ pub enum FreeFlight {
 /// Sample a free flight along `[t_min, t_max]` of the unit-direction world ray
 /// (`t_max` may be infinite). Homogeneous media: closed form. Heterogeneous:
 /// delta tracking (grey) or spectral tracking (chromatic; see
-/// [`FreeFlightEstimator`]). Counts into `stats`.
+/// [`FreeFlightEstimator`]). Counts into `stats`. Invalid rays (NaN, infinite,
+/// zero direction) escape with weight 0, empty segments with weight 1; a
+/// non-unit direction is rescaled and the collision's `t` given back in the
+/// caller's parameter ([`query`]).
 pub fn sample_free_flight(
     est: FreeFlightEstimator,
     medium: &Medium,
@@ -194,12 +204,25 @@ pub fn sample_free_flight(
     stats: &mut MediumStats,
 ) -> FreeFlight {
     stats.free_flights += 1;
-    match medium {
+    let caller = (t_min, t_max);
+    let (ray, t_min, t_max, scale) = match query::Query::new(ray, t_min, t_max) {
+        query::Query::Segment {
+            ray,
+            t_min,
+            t_max,
+            scale,
+        } => (ray, t_min, t_max, scale),
+        query::Query::Empty => return FreeFlight::Escaped { weight: Rgb::ONE },
+        query::Query::Invalid => return FreeFlight::Escaped { weight: Rgb::ZERO },
+    };
+    let ray = &ray;
+    let ff = match medium {
         Medium::Homogeneous(h) => closed_form::free_flight(h, t_min, t_max, sampler),
         Medium::Heterogeneous(h) => {
             free_flight_heterogeneous(est, h, ray, t_min, t_max, sampler, stats)
         }
-    }
+    };
+    query::to_caller(ff, scale, caller.0, caller.1)
 }
 
 fn free_flight_heterogeneous(
@@ -226,7 +249,8 @@ fn free_flight_heterogeneous(
 
 /// Estimate the transmittance of `[t_min, t_max]` of the unit-direction world
 /// ray (`t_max` may be infinite). Homogeneous media: closed form whatever `est`
-/// says. Counts into `stats`.
+/// says. Counts into `stats`. Invalid rays (NaN, infinite, zero direction)
+/// give 0, empty segments 1; a non-unit direction is rescaled ([`query`]).
 pub fn transmittance(
     est: TransmittanceEstimator,
     medium: &Medium,
@@ -237,6 +261,14 @@ pub fn transmittance(
     stats: &mut MediumStats,
 ) -> Rgb {
     stats.transmittance_estimates += 1;
+    let (ray, t_min, t_max) = match query::Query::new(ray, t_min, t_max) {
+        query::Query::Segment {
+            ray, t_min, t_max, ..
+        } => (ray, t_min, t_max),
+        query::Query::Empty => return Rgb::ONE,
+        query::Query::Invalid => return Rgb::ZERO,
+    };
+    let ray = &ray;
     match medium {
         Medium::Homogeneous(h) => closed_form::transmittance(h, t_min, t_max),
         Medium::Heterogeneous(h) => {

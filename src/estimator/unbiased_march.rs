@@ -79,6 +79,11 @@ pub fn transmittance<D: DensityField, C: Channels>(
     if !(len > 0.0) {
         return C::splat(1.0);
     }
+    if !len.is_finite() {
+        // Not reached through `transmittance`, which clips to the medium's
+        // finite box: an unbounded segment is an invalid query (0, no lookups).
+        return C::splat(0.0);
+    }
     let grid = het.majorant();
     let k_max = k_t.max_channel() as f64;
     let tau_m = grid.integrate(&grid.max, lr.o, lr.d, ta, tb) * k_max;
