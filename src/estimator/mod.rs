@@ -25,8 +25,8 @@
 //! | closed form | [`closed_form`] / [`crate::medium::Medium::optical_depth`] | `T` | none (homogeneous); quadrature error on heterogeneous (exact for grids, ramps, blobs) | 0 / 3 per grid interpolation cell |
 //! | delta tracking | [`delta`], [`spectral`] | free flight; `T` as 0/1 | none | <= ~`tau_maj`, stops at first real collision |
 //! | spectral tracking | [`spectral`] | chromatic free flight | none | ~`tau_maj` (max channel) |
-//! | ratio tracking | [`ratio`] | `T` | none | ~`tau_maj` |
-//! | residual ratio tracking | [`residual`] | `T` | none | ~`tau_residual` |
+//! | ratio tracking | [`ratio`] | `T` | none | ~`tau_maj`; <= ~`88 tau_maj / tau` when dense ([`weight`]) |
+//! | residual ratio tracking | [`residual`] | `T` | none, even with wrong bounds | ~`tau_residual`; <= ~`88 tau_r / tau` when dense |
 //! | ray marching | [`march`] | `T` | `O(dt^2)` | `ceil(L / step)` |
 //! | unbiased ray marching | [`unbiased_march`] | `T` | none | `2 N(tau_maj)` on average |
 

@@ -15,6 +15,11 @@
 //! relative distance error below 5e-7, a few `f32` ulps, as left by
 //! normalising in `f32`).
 
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
+)]
+
 use super::FreeFlight;
 use crate::math::{Ray, Vec3};
 

@@ -249,7 +249,8 @@ impl Heterogeneous {
         let d = m.transform_vector3(ray.d.as_dvec3());
         let (a, b) = clip_unit_cube_f64(o, d, t0 as f64, t1 as f64)?;
         let (a, b) = (a as f32, b as f32);
-        if !(a < b) {
+        // (a, b) are ordered and not NaN here; rounding may close the gap.
+        if a >= b {
             return None;
         }
         let lr = LocalRay {
