@@ -23,8 +23,9 @@
 //!
 //! **The running estimate.** The walk carries the estimate of `T(ta, t)` so
 //! far in `f64` ([`RunningWeight`]): the control transmittance of each
-//! stretch is folded in as the walk passes it (at every tentative collision
-//! and cell exit), not applied once at the end, so the weight never
+//! stretch is folded in as the walk passes it (before every density lookup,
+//! and at cell exits once a unit of control optical depth has accumulated),
+//! not applied once at the end, so the weight never
 //! overflows while the control underflows (no `inf * 0`). The walk stops
 //! when the estimate is exactly 0 and plays Russian roulette before each
 //! density lookup when it is below 2^-126 (unbiased; see
@@ -119,6 +120,12 @@ pub fn transmittance<D: DensityField, C: Channels>(
     let (mut lookups, mut viol) = (0u64, 0u64);
     let mut w = RunningWeight::new(k_t);
     let mut t_last = ta;
+    // Control depth (density x distance) not yet folded into `w`: folded
+    // before every lookup, and at a cell exit once it reaches 1 / k_max (so a
+    // walk through cells without collisions costs about one `exp` per unit
+    // of control optical depth, not one per cell).
+    let mut pending = 0.0f64;
+    let fold_at = 1.0 / k_max as f64;
     let stopped = track_cells(
         grid,
         lr,
@@ -131,15 +138,23 @@ pub fn transmittance<D: DensityField, C: Channels>(
                 Event::Collision(c) => (c.t, c.cell),
                 Event::CellExit { t, cell } => (t, cell),
             };
-            // The control transmittance of [t_last, t] (density x distance).
-            w.attenuate(ctrl[cell] as f64 * (t as f64 - t_last as f64));
+            pending += ctrl[cell] as f64 * (t as f64 - t_last as f64);
             t_last = t;
+            let Event::Collision(c) = e else {
+                if pending >= fold_at {
+                    w.attenuate(pending);
+                    pending = 0.0;
+                    if !w.survives(s) {
+                        return Some(());
+                    }
+                }
+                return None;
+            };
+            w.attenuate(pending);
+            pending = 0.0;
             if !w.survives(s) {
                 return Some(());
             }
-            let Event::Collision(c) = e else {
-                return None;
-            };
             let rho = field.density(c.p);
             lookups += 1;
             if rho > grid.max[c.cell] || rho < grid.min[c.cell] {
@@ -149,6 +164,7 @@ pub fn transmittance<D: DensityField, C: Channels>(
             if w.apply(x) { Some(()) } else { None }
         },
     );
+    w.attenuate(pending);
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
     if stopped.is_some() {

@@ -142,8 +142,8 @@ pub fn clip_unit_cube(o: Vec3, d: Vec3, t0: f32, t1: f32) -> Option<(f32, f32)> 
 /// [`clip_unit_cube`] in `f64`: the entry and exit of `o + t d` through the
 /// unit cube's slabs, intersected with `[t0, t1]`.
 ///
-/// Each slab end `(face - o_a) / d_a` is one subtraction and one division, so
-/// its relative error is a few units of `2^-53` of `(|o_a| + 1) / |d_a|`
+/// Each slab end `(face - o_a) (1 / d_a)` is a subtraction, a reciprocal and
+/// a product, so its error is a few units of `2^-53` of `(|o_a| + 1) / |d_a|`
 /// (the conditioning of a grazing slab: small `|d_a|` amplifies the error of
 /// `o_a`, which is why the medium transform and this clip run in `f64`).
 #[inline]
@@ -160,7 +160,8 @@ pub fn clip_unit_cube_f64(o: DVec3, d: DVec3, t0: f64, t1: f64) -> Option<(f64, 
             }
             continue;
         }
-        let (mut ta, mut tb) = ((0.0 - o[a]) / d[a], (1.0 - o[a]) / d[a]);
+        let inv = 1.0 / d[a];
+        let (mut ta, mut tb) = ((0.0 - o[a]) * inv, (1.0 - o[a]) * inv);
         if ta > tb {
             std::mem::swap(&mut ta, &mut tb);
         }
