@@ -177,13 +177,22 @@ fn residual_is_unbiased_on_the_test_fields_with_a_global_majorant() {
 }
 
 /// The stopping rule's bound on the expected lookups of one estimate (see
-/// `estimator::weight`): `int sigma_r min(1, T(ta, t) / 2^-126) dt`. Along a
-/// ray whose cells have density >= `rho_min` (the cells' lower bounds) and
-/// rate <= `k r_max`, `T(ta, t) <= exp(-k rho_min (t - ta))`, so the integral
-/// is at most `(r_max / rho_min) (ln 2^126 + 1)`, whatever the optical depth.
-/// It is reached in a uniform medium with one global cell (the dense voxel
-/// field away from its voxel), so the test allows 4 standard errors above it.
-fn lookup_bound(m: &Medium, ray: &Ray, rate: impl Fn(&Heterogeneous, usize) -> f32) -> f64 {
+/// `estimator::weight`): `int sigma min(1, c T(ta, t) / 2^-126) dt`, with `c =
+/// 1` for ratio tracking (weight >= 2^-126 when alive at a lookup) and `c = e`
+/// for residual ratio tracking (its control is folded lazily: weight >=
+/// 2^-126 / e). Along a ray whose cells have density >= `rho_min` (the cells'
+/// lower bounds) and rate <= `k r_max`, `T(ta, t) <= exp(-k rho_min (t -
+/// ta))`, so the integral is at most `(r_max / rho_min) (ln(c 2^126) + 1)`,
+/// whatever the optical depth. It is nearly reached in a uniform medium with
+/// one global cell (the dense voxel field away from its voxel: within 1% for
+/// ratio tracking, 0.5% for residual), so the test allows 4 standard errors
+/// above it.
+fn lookup_bound(
+    m: &Medium,
+    ray: &Ray,
+    lazy: bool,
+    rate: impl Fn(&Heterogeneous, usize) -> f32,
+) -> f64 {
     let Medium::Heterogeneous(h) = m else {
         unreachable!()
     };
@@ -194,7 +203,8 @@ fn lookup_bound(m: &Medium, ray: &Ray, rate: impl Fn(&Heterogeneous, usize) -> f
         r_max = r_max.max(rate(h, seg.index) as f64);
         rho_min = rho_min.min(grid.min[seg.index] as f64);
     }
-    (r_max / rho_min) * (126.0 * std::f64::consts::LN_2 + 1.0)
+    let nats = 126.0 * std::f64::consts::LN_2 + if lazy { 1.0 } else { 0.0 };
+    (r_max / rho_min) * (nats + 1.0)
 }
 
 #[test]
@@ -219,7 +229,7 @@ fn dense_media_give_zero_after_a_bounded_number_of_lookups() {
                     (MEAN, Some(ResidualControl::Mean)),
                     (MIN, Some(ResidualControl::Min)),
                 ] {
-                    let bound = lookup_bound(&m, &ray, |h, c| match control {
+                    let bound = lookup_bound(&m, &ray, control.is_some(), |h, c| match control {
                         None => h.majorant().max[c],
                         Some(ctrl) => residual_bound(h.majorant(), ctrl.of(h.majorant()), c),
                     });

@@ -23,13 +23,14 @@
 //!
 //! **The running estimate.** The walk carries the estimate of `T(ta, t)` so
 //! far in `f64` ([`RunningWeight`]): the control transmittance of each
-//! stretch is folded in as the walk passes it (before every density lookup,
-//! and at cell exits once a unit of control optical depth has accumulated),
-//! not applied once at the end, so the weight never
-//! overflows while the control underflows (no `inf * 0`). The walk stops
-//! when the estimate is exactly 0 and plays Russian roulette before each
-//! density lookup when it is below 2^-126 (unbiased; see
-//! [`super::weight`]).
+//! stretch is folded in as the walk passes it (whenever a unit of control
+//! optical depth has accumulated, and whenever the weight nears the roulette
+//! threshold), not applied once at the end, so the weight never overflows
+//! while the control underflows (no `inf * 0`). The walk stops when the
+//! estimate is exactly 0 and plays Russian roulette before a density lookup
+//! when it is below 2^-126 (unbiased; see [`super::weight`]). With the
+//! control folded lazily, a walk alive at a lookup has weight >= `2^-126 / e`,
+//! one nat more than the eager rule of [`super::weight`].
 //!
 //! - **Estimates:** `T_c` per channel; never NaN or infinite.
 //! - **Bias:** none, even when the bounds are wrong (as ratio tracking): the
@@ -41,14 +42,14 @@
 //!   variance grows).
 //! - **Cost:** about `tau_r = int sigma_r dt` lookups (0 where the field is
 //!   constant over a cell), and, because of the roulette, in expectation at
-//!   most `int sigma_r min(1, T(ta, t) / 2^-126) dt` (grey media, bounds that
-//!   hold), about `88.3 sigma_r / sigma_t` in a dense uniform medium however
-//!   deep; zero variance for a perfect control.
+//!   most `int sigma_r min(1, e T(ta, t) / 2^-126) dt` (grey media, bounds
+//!   that hold), about `89.3 sigma_r / sigma_t` in a dense uniform medium
+//!   however deep; zero variance for a perfect control.
 
 use super::MediumStats;
 use super::channels::Channels;
 use super::tracking::{Event, track_cells};
-use super::weight::RunningWeight;
+use super::weight::{ROULETTE_BELOW, RunningWeight};
 use crate::medium::DensityField;
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
 use crate::medium::majorant::MajorantGrid;
@@ -120,10 +121,12 @@ pub fn transmittance<D: DensityField, C: Channels>(
     let (mut lookups, mut viol) = (0u64, 0u64);
     let mut w = RunningWeight::new(k_t);
     let mut t_last = ta;
-    // Control depth (density x distance) not yet folded into `w`: folded
-    // before every lookup, and at a cell exit once it reaches 1 / k_max (so a
-    // walk through cells without collisions costs about one `exp` per unit
-    // of control optical depth, not one per cell).
+    // Control depth (density x distance) not yet folded into `w`. It is
+    // folded once it reaches 1 / k_max, and whenever the unfolded weight (an
+    // upper bound of the folded one) is below the roulette threshold; so a
+    // walk costs about one `exp` per unit of control optical depth, not one
+    // per collision or cell, and a walk alive at a lookup has a folded weight
+    // >= `ROULETTE_BELOW / e`.
     let mut pending = 0.0f64;
     let fold_at = 1.0 / k_max as f64;
     let stopped = track_cells(
@@ -140,21 +143,16 @@ pub fn transmittance<D: DensityField, C: Channels>(
             };
             pending += ctrl[cell] as f64 * (t as f64 - t_last as f64);
             t_last = t;
-            let Event::Collision(c) = e else {
-                if pending >= fold_at {
-                    w.attenuate(pending);
-                    pending = 0.0;
-                    if !w.survives(s) {
-                        return Some(());
-                    }
+            if pending >= fold_at || w.max_abs() < ROULETTE_BELOW {
+                w.attenuate(pending);
+                pending = 0.0;
+                if !w.survives(s) {
+                    return Some(());
                 }
+            }
+            let Event::Collision(c) = e else {
                 return None;
             };
-            w.attenuate(pending);
-            pending = 0.0;
-            if !w.survives(s) {
-                return Some(());
-            }
             let rho = field.density(c.p);
             lookups += 1;
             if rho > grid.max[c.cell] || rho < grid.min[c.cell] {
