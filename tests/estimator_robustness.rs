@@ -12,8 +12,8 @@ mod support;
 use support::*;
 use voltrace::estimator::residual::residual_bound;
 use voltrace::estimator::{
-    FreeFlight, FreeFlightEstimator, MediumStats, ResidualControl, TransmittanceEstimator,
-    sample_free_flight, transmittance,
+    FreeFlight, FreeFlightEstimator, MediumStats, PathChannels, ResidualControl,
+    TransmittanceEstimator, sample_free_flight, transmittance,
 };
 use voltrace::math::{Ray, Rgb, Vec3};
 use voltrace::medium::{
@@ -387,11 +387,21 @@ fn invalid_and_degenerate_queries_have_defined_results() {
             }
             for est in FreeFlightEstimator::ALL {
                 let mut stats = MediumStats::default();
-                let ff = sample_free_flight(est, &m, &ray, a, b, &mut s, &mut stats);
+                let ff = sample_free_flight(
+                    est,
+                    &m,
+                    &ray,
+                    a,
+                    b,
+                    PathChannels::new(0),
+                    &mut s,
+                    &mut stats,
+                );
                 assert_eq!(
                     ff,
                     FreeFlight::Escaped {
-                        weight: Rgb::splat(want)
+                        weight: Rgb::splat(want),
+                        pdf_ratio: Rgb::ONE,
                     },
                     "{name} {est:?} {ray:?} [{a}, {b}]"
                 );
@@ -461,8 +471,26 @@ fn non_unit_directions_keep_the_callers_parameter() {
         for est in FreeFlightEstimator::ALL {
             let (mut s1, mut s2) = (Sampler::from_seed(29), Sampler::from_seed(29));
             for _ in 0..200 {
-                let a = sample_free_flight(est, &m, &unit, 0.5, 3.0, &mut s1, &mut no_stats());
-                let b = sample_free_flight(est, &m, &double, 0.25, 1.5, &mut s2, &mut no_stats());
+                let a = sample_free_flight(
+                    est,
+                    &m,
+                    &unit,
+                    0.5,
+                    3.0,
+                    PathChannels::new(0),
+                    &mut s1,
+                    &mut no_stats(),
+                );
+                let b = sample_free_flight(
+                    est,
+                    &m,
+                    &double,
+                    0.25,
+                    1.5,
+                    PathChannels::new(0),
+                    &mut s2,
+                    &mut no_stats(),
+                );
                 match (a, b) {
                     (
                         FreeFlight::Collision {

@@ -104,11 +104,13 @@ pub fn to_caller(ff: FreeFlight, scale: f32, t_min: f32, t_max: f32) -> FreeFlig
         FreeFlight::Collision {
             t,
             weight,
+            pdf_ratio,
             sigma_a,
             sigma_s,
         } if scale != 1.0 => FreeFlight::Collision {
             t: caller_t(t, scale, t_min, t_max),
             weight,
+            pdf_ratio,
             sigma_a,
             sigma_s,
         },

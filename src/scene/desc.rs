@@ -86,6 +86,9 @@ pub struct RenderDesc {
     pub jitter: bool,
     /// Exposure (stops) of the PNG preview only.
     pub preview_exposure: f64,
+    /// Stop at the end of the pass that reaches this many seconds of
+    /// rendering (`spp` becomes the ceiling); none by default.
+    pub time_limit: Option<f64>,
 }
 
 impl Default for RenderDesc {
@@ -105,6 +108,7 @@ impl Default for RenderDesc {
             residual_control: "mean".into(),
             jitter: true,
             preview_exposure: 0.0,
+            time_limit: None,
         }
     }
 }
@@ -127,9 +131,15 @@ pub struct RayMarchDesc {
     /// Directions used to integrate a constant environment light (spherical
     /// Fibonacci set).
     pub environment_directions: i64,
-    /// A camera ray that runs through an unbounded medium is cut where its
-    /// transmittance falls below this value.
+    /// A camera ray is cut where its transmittance falls below this value
+    /// (in [0, 1); 0 never cuts: the march is bounded anyway).
     pub cutoff_transmittance: f64,
+    /// Most steps one camera ray may take (>= 1); a step too small for the
+    /// scene's bounds is refused at load.
+    pub max_steps: i64,
+    /// Estimate the quadrature error with a coarse companion render, printed
+    /// in the summary and written to the EXR header.
+    pub error_estimate: bool,
 }
 
 impl Default for RayMarchDesc {
@@ -139,9 +149,11 @@ impl Default for RayMarchDesc {
             rule: "midpoint".into(),
             light_transmittance: "exact".into(),
             subpixels: 2,
-            light_points: 4,
+            light_points: 8,
             environment_directions: 64,
             cutoff_transmittance: 1e-6,
+            max_steps: crate::integrator::DEFAULT_MAX_STEPS as i64,
+            error_estimate: true,
         }
     }
 }
