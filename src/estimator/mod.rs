@@ -10,6 +10,12 @@
 //! loops; chromatic ones carry per-channel weights over one walk with the
 //! max-channel majorant. Nothing allocates per call.
 //!
+//! Inputs are checked first ([`query`]): a NaN or infinite origin or
+//! direction, a zero direction, a NaN `t` or an infinite `t_min` give
+//! transmittance 0 (free flights escape with weight 0), without lookups; an
+//! empty segment (`t_min >= t_max`) gives 1; a non-unit direction is rescaled
+//! so `t` stays the caller's parameter. Nothing returns NaN.
+//!
 //! Chromatic free flights are one segment of a path-level spectral MIS (Miller,
 //! Georgiev, Jarosz 2019; see [`crate::integrator::volpath`]): they are
 //! sampled with the path's hero channel ([`PathChannels`]) and return, per
@@ -26,8 +32,8 @@
 //! | closed form | [`closed_form`] / [`crate::medium::Medium::optical_depth`] | `T` | none (homogeneous); quadrature error on heterogeneous (exact for grids, ramps, blobs) | 0 / 3 per grid interpolation cell |
 //! | delta tracking | [`delta`] | free flight (chromatic: the hero channel's real/null probabilities); `T` as 0/1 | none | <= ~`tau_maj` (max channel), stops at first real collision |
 //! | spectral tracking | [`spectral`] | chromatic free flight; chromatic `T` as weighted 0/1 | none | <= ~`tau_maj` (max channel) |
-//! | ratio tracking | [`ratio`] | `T` | none | ~`tau_maj` |
-//! | residual ratio tracking | [`residual`] | `T` | none | ~`tau_residual` |
+//! | ratio tracking | [`ratio`] | `T` | none | ~`tau_maj`; <= ~`88 tau_maj / tau` when dense ([`weight`]) |
+//! | residual ratio tracking | [`residual`] | `T` | none, even with wrong bounds | ~`tau_residual`; <= ~`89 tau_r / tau` when dense |
 //! | ray marching | [`march`] | `T` | `O(dt^2)` | `ceil(L / step)` |
 //! | unbiased ray marching | [`unbiased_march`] | `T` | none | `2 N(tau_maj)` on average |
 
@@ -35,12 +41,14 @@ pub mod channels;
 pub mod closed_form;
 pub mod delta;
 pub mod march;
+pub mod query;
 pub mod ratio;
 pub mod residual;
 pub mod spectral;
 pub mod stats;
 pub mod tracking;
 pub mod unbiased_march;
+pub mod weight;
 
 pub use crate::medium::majorant::MajorantKind;
 pub use residual::ResidualControl;
@@ -252,7 +260,10 @@ impl FreeFlight {
 /// hero channel's exponential). Heterogeneous: delta tracking (grey; chromatic
 /// with the hero channel's probabilities) or spectral tracking (chromatic,
 /// history-aware; see [`FreeFlightEstimator`]). `path` is ignored by grey
-/// media. Counts into `stats`.
+/// media. Counts into `stats`. Invalid rays (NaN, infinite, zero direction)
+/// escape with weight 0, empty segments with weight 1; a non-unit direction
+/// is rescaled and the collision's `t` given back in the caller's parameter
+/// ([`query`]).
 #[allow(clippy::too_many_arguments)]
 pub fn sample_free_flight(
     est: FreeFlightEstimator,
@@ -265,12 +276,30 @@ pub fn sample_free_flight(
     stats: &mut MediumStats,
 ) -> FreeFlight {
     stats.free_flights += 1;
-    match medium {
+    let caller = (t_min, t_max);
+    let (ray, t_min, t_max, scale) = match query::Query::new(ray, t_min, t_max) {
+        query::Query::Segment {
+            ray,
+            t_min,
+            t_max,
+            scale,
+        } => (ray, t_min, t_max, scale),
+        query::Query::Empty => return FreeFlight::CLEAR,
+        query::Query::Invalid => {
+            return FreeFlight::Escaped {
+                weight: Rgb::ZERO,
+                pdf_ratio: Rgb::ONE,
+            };
+        }
+    };
+    let ray = &ray;
+    let ff = match medium {
         Medium::Homogeneous(h) => closed_form::free_flight(h, t_min, t_max, path.hero, sampler),
         Medium::Heterogeneous(h) => {
             free_flight_heterogeneous(est, h, ray, t_min, t_max, path, sampler, stats)
         }
-    }
+    };
+    query::to_caller(ff, scale, caller.0, caller.1)
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -302,7 +331,8 @@ fn free_flight_heterogeneous(
 
 /// Estimate the transmittance of `[t_min, t_max]` of the unit-direction world
 /// ray (`t_max` may be infinite). Homogeneous media: closed form whatever `est`
-/// says. Counts into `stats`.
+/// says. Counts into `stats`. Invalid rays (NaN, infinite, zero direction)
+/// give 0, empty segments 1; a non-unit direction is rescaled ([`query`]).
 pub fn transmittance(
     est: TransmittanceEstimator,
     medium: &Medium,
@@ -313,6 +343,14 @@ pub fn transmittance(
     stats: &mut MediumStats,
 ) -> Rgb {
     stats.transmittance_estimates += 1;
+    let (ray, t_min, t_max) = match query::Query::new(ray, t_min, t_max) {
+        query::Query::Segment {
+            ray, t_min, t_max, ..
+        } => (ray, t_min, t_max),
+        query::Query::Empty => return Rgb::ONE,
+        query::Query::Invalid => return Rgb::ZERO,
+    };
+    let ray = &ray;
     match medium {
         Medium::Homogeneous(h) => closed_form::transmittance(h, t_min, t_max),
         Medium::Heterogeneous(h) => {
