@@ -47,7 +47,7 @@ struct RenderArgs {
     /// Scene file (TOML). Without it, the built-in default scene.
     scene: Option<PathBuf>,
     /// Samples per pixel (overrides render.spp); with --time-limit, the
-    /// ceiling. At most 2^30.
+    /// ceiling. At most 2^24 (the EXR samples layer is f32).
     #[arg(long, allow_negative_numbers = true, value_parser = parse_positive_u32)]
     spp: Option<u32>,
     /// Seed of the per-sample random streams (overrides render.seed).

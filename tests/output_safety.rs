@@ -193,7 +193,7 @@ fn bad_numbers_get_clear_messages() {
             vec!["render", "--resolution", "10,10", "--crop", "0,0,11,5"],
             "inside the 10x10 image",
         ),
-        (vec!["render", "--spp", "1073741825"], "at most 2^30"),
+        (vec!["render", "--spp", "16777217"], "at most 16777216"),
         (vec!["render", "--shard", "4/4"], "below the count"),
         (
             vec!["render", "--checkpoint-every", "5"],

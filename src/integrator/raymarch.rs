@@ -107,11 +107,7 @@ pub fn resolve(
     let used = step_key.is_some();
     let key = step_key.unwrap_or("raymarch.step");
     if used && !(rm.step.is_finite() && rm.step > 0.0) {
-        return Err(KeyError::new(
-            key,
-            rm.step,
-            "must be a finite number > 0",
-        ));
+        return Err(KeyError::new(key, rm.step, "must be a finite number > 0"));
     }
     let mut bounds = geometry.bounds();
     let mut include = |lo: Vec3, hi: Vec3| {
