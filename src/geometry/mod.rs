@@ -35,8 +35,8 @@ use std::ops::Range;
 use glam::Vec3;
 
 pub use accel::{Accel, Hit, plane_crossing};
-pub use mesh::Mesh;
-pub use obj::{load_obj, write_obj};
+pub use mesh::{Mesh, SignedVolume};
+pub use obj::{load_obj, parse_obj, write_obj};
 pub use transform::Transform;
 
 use crate::math::Ray;

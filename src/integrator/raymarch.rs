@@ -91,19 +91,23 @@ use std::f32::consts::PI;
 /// positive number, or one so small that a ray across the scene bounds and
 /// its tail would need more steps (`3 D / step`, `D` the diagonal of the
 /// bounds and the camera position). Errors name the key and the value.
+///
+/// The step is checked only when the ray marcher is the integrator
+/// (`step_key`: the step's name as the user gave it, `raymarch.step` or
+/// `--step`): a volpath scene many times larger than the default step is not
+/// refused over a setting it never reads.
 pub fn resolve(
     mut rm: RayMarchSettings,
+    step_key: Option<&str>,
     geometry: &Geometry,
     lights: &[Light],
     media: &[Medium],
     camera_position: Vec3,
 ) -> Result<RayMarchSettings, KeyError> {
-    if !(rm.step.is_finite() && rm.step > 0.0) {
-        return Err(KeyError::new(
-            "raymarch.step",
-            rm.step,
-            "must be a finite number > 0",
-        ));
+    let used = step_key.is_some();
+    let key = step_key.unwrap_or("raymarch.step");
+    if used && !(rm.step.is_finite() && rm.step > 0.0) {
+        return Err(KeyError::new(key, rm.step, "must be a finite number > 0"));
     }
     let mut bounds = geometry.bounds();
     let mut include = |lo: Vec3, hi: Vec3| {
@@ -127,9 +131,9 @@ pub fn resolve(
         (hi.max(camera_position) - lo.min(camera_position)).length() as f64
     });
     let needed = 3.0 * diag / rm.step as f64;
-    if needed > rm.max_steps as f64 {
+    if used && needed > rm.max_steps as f64 {
         return Err(KeyError::new(
-            "raymarch.step",
+            key,
             rm.step,
             format!(
                 "too small for the scene: a camera ray across its bounds and the camera \
