@@ -5,31 +5,48 @@
 //! report a researcher can put in a paper; `voltrace compare A.exr B.exr`
 //! prints the same error metrics between two images.
 //!
+//! The plan (what to render):
 //! - [`desc`]: the study file (serde, every error names the key);
+//! - [`plan`]: the study loaded, its fingerprints and scenes, the list of
+//!   renders and their split into shards.
+//!
+//! The run (rendering, resuming, shards):
+//! - [`run`]: orchestration (renders, timing, caching, resuming, pilots);
+//! - [`reference`]: the reference: a file, cached, rendered, or merged from
+//!   parts;
+//! - [`shard`]: a study spread over the tasks of a cluster job (rows files,
+//!   the reference stage, the collect);
+//! - [`results`]: the result rows, CSV and JSON, aggregates;
+//! - [`machine`]: CPU model, cores, process CPU time.
+//!
+//! The report:
 //! - [`metrics`]: MSE, relative MSE, MAE, bias and variance estimates,
 //!   convergence slopes, time to a target error;
-//! - [`results`]: the result rows, CSV and JSON, resuming;
-//! - [`run`]: orchestration (reference, renders, timing, caching);
-//! - [`plot`]: convergence plots, efficiency bars, false-colour images;
+//! - [`figures`]: what the report shows, drawn with [`plot`] (convergence
+//!   plots, efficiency bars, false-colour images);
 //! - [`report`]: writes `report.md`;
-//! - [`compare`]: the `compare` command;
-//! - [`machine`]: CPU model, cores, process CPU time.
+//! - [`compare`]: the `compare` command.
 //!
 //! The study format and outputs are documented in `docs/STUDY.md`.
 
 pub mod compare;
 pub mod desc;
+pub mod figures;
 pub mod machine;
 pub mod metrics;
+pub mod plan;
 pub mod plot;
+pub mod reference;
 pub mod report;
 pub mod results;
 pub mod run;
+pub mod shard;
 
 use crate::error::Result;
 use std::path::Path;
 
-pub use run::{RunOptions, Study, StudyRun};
+pub use plan::Study;
+pub use run::{RunOptions, Stage, StudyRun};
 
 /// Runs the study file `path`, writing into `out` (default: the study's
 /// `output` key, relative to the study file, or the study file's stem in the
@@ -47,6 +64,7 @@ pub fn run_study(
             out: out.map(Path::to_path_buf),
             threads,
             quiet,
+            stage: Stage::All,
         },
     )
     .map(|_| ())

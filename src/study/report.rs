@@ -5,7 +5,8 @@
 use super::desc::DepthValue;
 use super::machine;
 use super::results::{self, Row};
-use super::run::{Figures, Study, estimator_text};
+use super::figures::Figures;
+use super::plan::{Study, estimator_text};
 use std::fmt::Write;
 
 /// Everything the report needs.
@@ -95,7 +96,7 @@ pub fn markdown(input: &ReportInput) -> String {
         let o: Vec<String> = d
             .scene_overrides
             .iter()
-            .map(|(k, v)| format!("{k} = {}", super::run::inline(v)))
+            .map(|(k, v)| format!("{k} = {}", super::plan::inline(v)))
             .collect();
         let o = o.join(", ");
         let _ = writeln!(s, "| scene overrides | `{o}` |");

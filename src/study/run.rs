@@ -24,177 +24,29 @@
 //! measures the time per sample per pixel; each point then renders
 //! `round(time / time_per_spp)` spp (at least 1) and records its real time.
 
-use super::desc::{self, BudgetKind, ConfigDesc, EstimatorDesc, ReferenceDesc, StudyDesc};
+use super::desc::{self, BudgetKind};
+use super::figures::figures;
 use super::machine;
 use super::metrics;
-use super::plot::{self, Series};
+use super::plan::{RenderId, io};
+use super::reference;
 use super::report;
 use super::results::{self, Row};
+use super::shard;
 use crate::error::{Error, Result};
 use crate::film::Image;
 use crate::output::{self, RenderMetadata};
 use crate::render::{self, Progress};
-use crate::scene::{Overrides, Scene};
+use crate::scene::Scene;
+use serde::{Deserialize, Serialize};
+use std::collections::{BTreeMap, HashSet};
 use std::path::{Path, PathBuf};
 
-/// A study file loaded and checked.
-#[derive(Clone, Debug)]
-pub struct Study {
-    /// The description.
-    pub desc: StudyDesc,
-    /// The study file.
-    pub file: PathBuf,
-    /// The scene file (resolved against the study file's folder).
-    pub scene_file: PathBuf,
-    /// The scene file's text.
-    pub scene_text: String,
-}
-
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
-    move |source| Error::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-fn folder(file: &Path) -> &Path {
-    match file.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p,
-        _ => Path::new("."),
-    }
-}
-
-impl Study {
-    /// Reads, parses and checks the study file at `path` and reads its scene.
-    pub fn load(path: &Path) -> Result<Study> {
-        let text = std::fs::read_to_string(path).map_err(io(path))?;
-        let desc: StudyDesc = crate::scene::build::parse_toml(&text, path)?;
-        desc.check().map_err(|e| Error::key(path, e))?;
-        let scene_file = folder(path).join(&desc.scene);
-        let scene_text = std::fs::read_to_string(&scene_file).map_err(|source| Error::File {
-            file: path.to_path_buf(),
-            message: format!(
-                "scene = {}: cannot read {}: {source}",
-                desc.scene,
-                scene_file.display()
-            ),
-        })?;
-        Ok(Study {
-            desc,
-            file: path.to_path_buf(),
-            scene_file,
-            scene_text,
-        })
-    }
-
-    /// The output folder: `out`, else the study's `output` key (relative to
-    /// the study file), else the study file's stem in the current folder.
-    pub fn output_dir(&self, out: Option<&Path>) -> PathBuf {
-        if let Some(o) = out {
-            return o.to_path_buf();
-        }
-        if let Some(o) = &self.desc.output {
-            return folder(&self.file).join(o);
-        }
-        PathBuf::from(
-            self.file
-                .file_stem()
-                .map_or("study".into(), |s| s.to_string_lossy().into_owned()),
-        )
-    }
-
-    /// The title: the `title` key or the file stem.
-    pub fn title(&self) -> String {
-        self.desc.title.clone().unwrap_or_else(|| {
-            self.file
-                .file_stem()
-                .map_or("study".into(), |s| s.to_string_lossy().into_owned())
-        })
-    }
-
-    /// Fingerprint of what every render depends on besides its configuration.
-    fn shared_key(&self) -> String {
-        let d = &self.desc;
-        let s = serde_json::json!({
-            "scene": desc::fingerprint(&self.scene_text),
-            "render": d.render,
-            "scene_overrides": d.scene_overrides,
-            "eps": d.metrics.relative_epsilon,
-            "repeats": d.budget.repeats,
-        });
-        desc::fingerprint(&s.to_string())
-    }
-
-    /// Fingerprint of the reference: the scene, the shared render settings
-    /// and the reference description (not the budget or metrics).
-    fn reference_key(&self) -> String {
-        let d = &self.desc;
-        let s = serde_json::json!({
-            "scene": desc::fingerprint(&self.scene_text),
-            "render": d.render,
-            "scene_overrides": d.scene_overrides,
-            "reference": d.reference,
-        });
-        desc::fingerprint(&s.to_string())
-    }
-
-    /// Fingerprint of a configuration's rows.
-    pub fn config_key(&self, c: &ConfigDesc, reference_key: &str) -> String {
-        let s = serde_json::json!({
-            "shared": self.shared_key(),
-            "reference": reference_key,
-            "estimators": c.estimators(),
-        });
-        desc::fingerprint(&s.to_string())
-    }
-
-    /// Builds the scene with the study's and `est`'s overrides; `key` names
-    /// the part of the study file responsible in errors.
-    pub fn scene(&self, est: &EstimatorDesc, key: &str) -> Result<Scene> {
-        let fail = |message: String| Error::File {
-            file: self.file.clone(),
-            message,
-        };
-        let mut t: toml::Table = toml::from_str(&self.scene_text).map_err(|e| {
-            fail(format!(
-                "scene {}: {}",
-                self.scene_file.display(),
-                e.message()
-            ))
-        })?;
-        desc::merge_toml(&mut t, &self.desc.scene_overrides);
-        desc::merge_toml(&mut t, &est.scene_overrides);
-        desc::apply_medium_overrides(
-            &mut t,
-            &est.medium_overrides,
-            &format!("{key}.medium_overrides"),
-        )
-        .map_err(|e| Error::key(&self.file, e))?;
-        let text = toml::to_string(&t).map_err(|e| fail(format!("{key}: {e}")))?;
-        let r = &self.desc.render;
-        let max_depth = match &r.max_depth {
-            Some(d) => Some(
-                d.resolve("render.max_depth")
-                    .map_err(|e| Error::key(&self.file, e))?,
-            ),
-            None => None,
-        };
-        let ov = Overrides {
-            integrator: est.integrator.clone(),
-            free_flight: est.free_flight.clone(),
-            transmittance: est.transmittance.clone(),
-            march_step: est.march_step,
-            raymarch_step: est.raymarch_step,
-            raymarch_rule: est.raymarch_rule.clone(),
-            resolution: r.resolution.map(|[w, h]| (w, h)),
-            max_depth,
-            single_scattering: r.single_scattering,
-            ..Overrides::default()
-        };
-        crate::scene::build::from_str(&text, folder(&self.scene_file), &self.scene_file, &ov)
-            .map_err(|e| fail(format!("{key}: {e}")))
-    }
-}
+// Items that lived here before the plan / run / report split, at their old
+// paths.
+pub use super::figures::Figures;
+pub use super::plan::{Study, estimator_text, inline, params_text};
+pub use super::reference::Reference;
 
 /// Options of [`run`].
 #[derive(Clone, Debug, Default)]
@@ -205,6 +57,43 @@ pub struct RunOptions {
     pub threads: Option<usize>,
     /// No progress bar and no messages.
     pub quiet: bool,
+    /// Which part of the study to run (default: all of it).
+    pub stage: Stage,
+}
+
+/// Which part of a study a run does (the `voltrace study` flags; see
+/// `docs/CLUSTER.md` for the chain of jobs on a cluster).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Stage {
+    /// Everything still missing (the reference, renders), then the report.
+    #[default]
+    All,
+    /// `--reference`: the reference in one piece, and a time ladder's
+    /// pilots ([`super::reference`]).
+    Reference,
+    /// `--reference --shard I/N`: task `index`'s part of the reference.
+    ReferencePart {
+        /// Task index, from 0.
+        index: u32,
+        /// Number of tasks.
+        count: u32,
+    },
+    /// `--reference --merge`: the reference's parts merged, and a time
+    /// ladder's pilots.
+    ReferenceMerge,
+    /// `--shard I/N`: task `index`'s renders
+    /// ([`super::plan::Study::share`]), their rows written to
+    /// `shards/rows-I-of-N.json` ([`super::shard`]); no report.
+    Rows {
+        /// Task index, from 0.
+        index: u32,
+        /// Number of tasks.
+        count: u32,
+    },
+    /// `--collect`: the report from every task's rows. Renders nothing
+    /// (except images whose cached render is gone, deterministically); an
+    /// error names the renders still missing and their tasks.
+    Collect,
 }
 
 /// What [`run`] did.
@@ -221,12 +110,12 @@ pub struct StudyRun {
 }
 
 /// The study-wide progress bar (samples over the whole study).
-struct Bar {
+pub(super) struct Bar {
     bar: Option<indicatif::ProgressBar>,
 }
 
 impl Bar {
-    fn new(quiet: bool) -> Self {
+    pub(super) fn new(quiet: bool) -> Self {
         if quiet {
             return Self { bar: None };
         }
@@ -241,22 +130,22 @@ impl Bar {
         bar.set_style(style);
         Self { bar: Some(bar) }
     }
-    fn add(&self, n: u64) {
+    pub(super) fn add(&self, n: u64) {
         if let Some(b) = &self.bar {
             b.inc_length(n);
         }
     }
-    fn message(&self, m: String) {
+    pub(super) fn message(&self, m: String) {
         if let Some(b) = &self.bar {
             b.set_message(m);
         }
     }
-    fn note(&self, m: &str) {
+    pub(super) fn note(&self, m: &str) {
         if let Some(b) = &self.bar {
             b.println(m);
         }
     }
-    fn done(&self) {
+    pub(super) fn done(&self) {
         if let Some(b) = &self.bar {
             b.finish_and_clear();
         }
@@ -272,14 +161,14 @@ impl Progress for Bar {
 }
 
 /// One render with its timings.
-struct Measured {
-    image: Image,
-    row_counts: [u64; 8],
-    wall_s: f64,
-    cpu_s: f64,
+pub(super) struct Measured {
+    pub(super) image: Image,
+    pub(super) row_counts: [u64; 8],
+    pub(super) wall_s: f64,
+    pub(super) cpu_s: f64,
 }
 
-fn render_measured(scene: &Scene, bar: &Bar) -> Measured {
+pub(super) fn render_measured(scene: &Scene, bar: &Bar) -> Measured {
     let c0 = machine::process_cpu_time_s();
     let out = render::render(scene, bar);
     let c1 = machine::process_cpu_time_s();
@@ -305,29 +194,20 @@ fn render_measured(scene: &Scene, bar: &Bar) -> Measured {
     }
 }
 
-fn pixels_samples(scene: &Scene) -> u64 {
+pub(super) fn pixels_samples(scene: &Scene) -> u64 {
     scene.settings.width as u64
         * scene.settings.height as u64
         * render::samples_per_pixel(scene) as u64
 }
 
-/// The reference image and how it was obtained (for the report).
-pub struct Reference {
-    /// The image.
-    pub image: Image,
-    /// One line for the report.
-    pub description: String,
-    /// Render time, seconds (0 for a file).
-    pub render_time_s: f64,
-}
 
-fn cache_path(out: &Path, config: &str, point: usize, repeat: u32) -> PathBuf {
+pub(super) fn cache_path(out: &Path, config: &str, point: usize, repeat: u32) -> PathBuf {
     out.join("cache")
         .join(config)
         .join(format!("p{point}_r{repeat}.exr"))
 }
 
-fn write_cache(path: &Path, image: &Image, seed: u64, spp: u32) -> Result<()> {
+pub(super) fn write_cache(path: &Path, image: &Image, seed: u64, spp: u32) -> Result<()> {
     if let Some(p) = path.parent() {
         std::fs::create_dir_all(p).map_err(io(p))?;
     }
@@ -340,140 +220,6 @@ fn write_cache(path: &Path, image: &Image, seed: u64, spp: u32) -> Result<()> {
     output::write_exr(path, image, &meta)
 }
 
-fn reference(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
-    let d = &study.desc;
-    if let ReferenceDesc::Exr { file } = &d.reference {
-        let p = folder(&study.file).join(file);
-        let (image, _) = output::read_exr(&p)?;
-        return Ok(Reference {
-            image,
-            description: format!("the EXR file `{file}`"),
-            render_time_s: 0.0,
-        });
-    }
-    let key = study.reference_key();
-    let cached = out.join("cache").join("reference.exr");
-    let attr = format!("{}study_reference_key", output::attributes::PREFIX);
-    let describe = |spp: u32| match &d.reference {
-        ReferenceDesc::Raymarch { step, rule } => format!(
-            "the deterministic `raymarch` integrator, step {step}{}",
-            rule.as_ref()
-                .map_or(String::new(), |r| format!(", {r} rule"))
-        ),
-        ReferenceDesc::Render { seed, .. } => {
-            let e = d.reference.estimators();
-            format!(
-                "a {spp}-spp render ({}), seed {seed}, cached in cache/reference.exr",
-                estimator_text(&e)
-            )
-        }
-        ReferenceDesc::Exr { .. } => String::new(),
-    };
-    if cached.exists()
-        && let Ok((image, attrs)) = output::read_exr(&cached)
-        && attrs.iter().any(|(k, v)| *k == attr && *v == key)
-    {
-        let time = attrs
-            .iter()
-            .find(|(k, _)| k == output::attributes::RENDER_TIME)
-            .and_then(|(_, v)| v.parse().ok())
-            .unwrap_or(0.0);
-        let spp = attrs
-            .iter()
-            .find(|(k, _)| k == output::attributes::SPP)
-            .and_then(|(_, v)| v.parse().ok())
-            .unwrap_or(0);
-        return Ok(Reference {
-            image,
-            description: describe(spp),
-            render_time_s: time,
-        });
-    }
-    let mut scene = study.scene(&d.reference.estimators(), "reference")?;
-    if let ReferenceDesc::Render { spp, seed, .. } = &d.reference {
-        scene.settings.spp = *spp;
-        scene.settings.seed = *seed;
-    }
-    bar.add(pixels_samples(&scene));
-    bar.message("reference".into());
-    let m = render_measured(&scene, bar);
-    let spp = render::samples_per_pixel(&scene);
-    let meta = RenderMetadata {
-        seed: scene.settings.seed,
-        spp,
-        render_time_s: m.wall_s,
-        setup_time_s: scene.setup_time_s,
-        version: env!("CARGO_PKG_VERSION").into(),
-        extra: vec![("study_reference_key".into(), key)],
-    };
-    std::fs::create_dir_all(out.join("cache")).map_err(io(out))?;
-    output::write_exr(&cached, &m.image, &meta)?;
-    Ok(Reference {
-        image: m.image,
-        description: describe(spp),
-        render_time_s: m.wall_s,
-    })
-}
-
-/// `integrator, free flight, transmittance` of an estimator description.
-pub fn estimator_text(e: &EstimatorDesc) -> String {
-    let mut parts = vec![
-        format!(
-            "integrator {}",
-            e.integrator.as_deref().unwrap_or("(scene)")
-        ),
-        format!(
-            "free flight {}",
-            e.free_flight.as_deref().unwrap_or("(scene)")
-        ),
-        format!(
-            "transmittance {}",
-            e.transmittance.as_deref().unwrap_or("(scene)")
-        ),
-    ];
-    if !params_text(e).is_empty() {
-        parts.push(params_text(e));
-    }
-    parts.join(", ")
-}
-
-/// The parameters of an estimator description, `key=value; ...`.
-pub fn params_text(e: &EstimatorDesc) -> String {
-    let mut p = Vec::new();
-    if let Some(s) = e.march_step {
-        p.push(format!("march_step={s}"));
-    }
-    if let Some(s) = e.raymarch_step {
-        p.push(format!("raymarch_step={s}"));
-    }
-    if let Some(s) = &e.raymarch_rule {
-        p.push(format!("raymarch_rule={s}"));
-    }
-    for (m, t) in &e.medium_overrides {
-        for (k, v) in t {
-            p.push(format!("{m}.{k}={}", inline(v)));
-        }
-    }
-    for (k, v) in &e.scene_overrides {
-        p.push(format!("{k}={}", inline(v)));
-    }
-    p.join("; ")
-}
-
-/// A TOML value on one line (tables as inline tables).
-pub fn inline(v: &toml::Value) -> String {
-    match v {
-        toml::Value::Table(t) => {
-            let inner: Vec<String> = t
-                .iter()
-                .map(|(k, v)| format!("{k} = {}", inline(v)))
-                .collect();
-            format!("{{ {} }}", inner.join(", "))
-        }
-        other => other.to_string(),
-    }
-}
-
 fn keep(e: &Option<String>) -> String {
     e.clone().unwrap_or_else(|| "scene".into())
 }
@@ -484,11 +230,17 @@ pub fn run(path: &Path, opts: &RunOptions) -> Result<StudyRun> {
     let out = study.output_dir(opts.out.as_deref());
     std::fs::create_dir_all(&out).map_err(io(&out))?;
     let quiet = opts.quiet;
-    crate::render::with_threads(opts.threads, || run_in_pool(&study, &out, quiet))?
+    let stage = opts.stage;
+    crate::render::with_threads(opts.threads, || match stage {
+        Stage::Reference | Stage::ReferencePart { .. } | Stage::ReferenceMerge => {
+            shard::reference_stage(&study, &out, quiet, stage)
+        }
+        _ => run_in_pool(&study, &out, quiet, stage),
+    })?
 }
 
 #[allow(clippy::too_many_lines)]
-fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
+fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<StudyRun> {
     let d = &study.desc;
     let bar = Bar::new(quiet);
     let threads = rayon::current_num_threads();
@@ -496,7 +248,6 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
     for (ci, c) in d.configurations.iter().enumerate() {
         study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
     }
-    let reference = reference(study, out, &bar)?;
     let ref_key = study.reference_key();
     let (kind, ladder) = d.budget.ladder();
     let repeats = d.budget.repeats;
@@ -508,7 +259,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         .collect();
 
     // Earlier results: keep the rows that still match.
-    let earlier = results::load(out)?;
+    let earlier = shard::load_rows(out)?;
     let n_earlier = earlier.len();
     let mut rows: Vec<Row> = earlier
         .into_iter()
@@ -539,6 +290,68 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
     let image_point = d.image_point();
     let mut measured = 0usize;
 
+    // What this run renders: whatever is missing, a task's share, or nothing.
+    let share: HashSet<RenderId> = match stage {
+        Stage::Rows { index, count } => study.share(index, count).into_iter().collect(),
+        _ => HashSet::new(),
+    };
+    let mine = |ci: usize, p: usize, r: u32| match stage {
+        Stage::Rows { .. } => share.contains(&RenderId {
+            config: ci,
+            point: p,
+            repeat: r,
+        }),
+        Stage::Collect => false,
+        _ => true,
+    };
+    let missing: Vec<RenderId> = study
+        .renders()
+        .into_iter()
+        .filter(|x| !done(&rows, &names[x.config], x.point, x.repeat))
+        .collect();
+    let mut own: Vec<Row> = Vec::new();
+    match stage {
+        Stage::Rows { index, count } => {
+            own = rows
+                .iter()
+                .filter(|x| {
+                    names.iter().position(|n| *n == x.config).is_some_and(|ci| {
+                        share.contains(&RenderId {
+                            config: ci,
+                            point: x.point,
+                            repeat: x.repeat,
+                        })
+                    })
+                })
+                .cloned()
+                .collect();
+            if !missing.iter().any(|x| mine(x.config, x.point, x.repeat)) {
+                if !quiet {
+                    eprintln!(
+                        "study {} task {index}/{count}: nothing to do ({} renders, all finished)",
+                        study.title(),
+                        share.len()
+                    );
+                }
+                return Ok(StudyRun {
+                    out: out.to_path_buf(),
+                    rows,
+                    measured: 0,
+                    skipped,
+                });
+            }
+        }
+        Stage::Collect if !missing.is_empty() => {
+            return Err(shard::missing_error(study, out, &missing));
+        }
+        _ => {}
+    }
+    let reference = match stage {
+        Stage::All => reference::reference(study, out, &bar)?,
+        Stage::Rows { .. } => reference::ready(study, out, false)?,
+        _ => reference::ready(study, out, true)?,
+    };
+
     // Pre-count the samples of an spp ladder for the bar.
     if kind == BudgetKind::Spp {
         let (w, h) = d
@@ -546,10 +359,10 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
             .resolution
             .map(|[w, h]| (w as u64, h as u64))
             .unwrap_or((reference.image.width as u64, reference.image.height as u64));
-        for c in &names {
+        for (ci, c) in names.iter().enumerate() {
             for (p, spp) in ladder.iter().enumerate() {
                 for r in 0..repeats {
-                    if !done(&rows, c, p, r) {
+                    if !done(&rows, c, p, r) && mine(ci, p, r) {
                         bar.add(w * h * *spp as u64);
                     }
                 }
@@ -561,11 +374,12 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         let key_path = format!("configurations[{ci}]");
         let pending = (0..ladder.len())
             .flat_map(|p| (0..repeats).map(move |r| (p, r)))
-            .any(|(p, r)| !done(&rows, &c.name, p, r));
-        let stats_missing = (0..ladder.len()).any(|p| {
-            rows.iter()
-                .any(|x| x.config == c.name && x.point == p && x.point_mean_bias.is_none())
-        });
+            .any(|(p, r)| !done(&rows, &c.name, p, r) && mine(ci, p, r));
+        let stats_missing = !matches!(stage, Stage::Rows { .. })
+            && (0..ladder.len()).any(|p| {
+                rows.iter()
+                    .any(|x| x.config == c.name && x.point == p && x.point_mean_bias.is_none())
+            });
         if !pending && !stats_missing {
             continue;
         }
@@ -586,19 +400,10 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         let spps: Vec<u32> = match kind {
             BudgetKind::Spp => ladder.iter().map(|&v| v as u32).collect(),
             BudgetKind::Time if pending => {
-                scene.settings.spp = d.budget.pilot_spp;
-                scene.settings.seed = d.budget.seed ^ 0x7069_6c6f_7400_0000;
-                bar.add(pixels_samples(&scene));
-                bar.message(format!("{} pilot", c.name));
-                let m = render_measured(&scene, &bar);
-                let per_spp = (m.wall_s / d.budget.pilot_spp as f64).max(1e-9);
-                let spps: Vec<u32> = ladder
-                    .iter()
-                    .map(|t| (t / per_spp).round().clamp(1.0, u32::MAX as f64) as u32)
-                    .collect();
+                let spps = pilot_spps(study, out, ci, &mut scene, &bar, stage == Stage::All)?;
                 for (p, s) in spps.iter().enumerate() {
                     for r in 0..repeats {
-                        if !done(&rows, &c.name, p, r) {
+                        if !done(&rows, &c.name, p, r) && mine(ci, p, r) {
                             bar.add(sw as u64 * sh as u64 * *s as u64);
                         }
                     }
@@ -610,7 +415,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         for (p, &budget) in ladder.iter().enumerate() {
             let mut images: Vec<Option<Image>> = vec![None; repeats as usize];
             for r in 0..repeats {
-                if done(&rows, &c.name, p, r) {
+                if done(&rows, &c.name, p, r) || !mine(ci, p, r) {
                     continue;
                 }
                 let seed = d.budget.seed_of(p, r);
@@ -696,6 +501,11 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
                     write_cache(&cache_path(out, &c.name, p, r), &m.image, seed, spp)?;
                 }
                 images[r as usize] = Some(m.image);
+                if let Stage::Rows { index, count } = stage {
+                    own.extend(rows.last().cloned());
+                    shard::save_rows(out, index, count, &own)?;
+                    continue;
+                }
                 sort_rows(&mut rows, &names);
                 results::aggregate(
                     &mut rows,
@@ -711,7 +521,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
             let missing = rows
                 .iter()
                 .any(|x| x.config == c.name && x.point == p && x.point_mean_bias.is_none());
-            if complete && missing {
+            if complete && missing && !matches!(stage, Stage::Rows { .. }) {
                 let imgs = point_images(
                     study, &mut scene, out, &rows, &c.name, p, repeats, images, &bar,
                 )?;
@@ -733,6 +543,25 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         }
     }
     sort_rows(&mut rows, &names);
+    if let Stage::Rows { index, count } = stage {
+        bar.done();
+        if !quiet {
+            eprintln!(
+                "study {} task {index}/{count}: {measured} renders measured, {} of its {} \
+                 found finished; wrote {}",
+                study.title(),
+                share.len() - measured,
+                share.len(),
+                shard::rows_file(out, index, count).display()
+            );
+        }
+        return Ok(StudyRun {
+            out: out.to_path_buf(),
+            rows,
+            measured,
+            skipped,
+        });
+    }
     results::aggregate(
         &mut rows,
         &names,
@@ -768,6 +597,97 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         measured,
         skipped,
     })
+}
+
+/// A configuration's pilot render: what a time ladder's points render
+/// (`pilots.json` in the output folder, by configuration name).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Pilot {
+    /// Fingerprint of what the pilot depends on (scene, shared settings,
+    /// configuration, ladder, pilot spp).
+    key: String,
+    /// Measured wall-clock seconds per sample per pixel.
+    seconds_per_spp: f64,
+    /// Samples per pixel of each point, `round(time / seconds_per_spp)`, at
+    /// least 1.
+    spp: Vec<u32>,
+}
+
+/// The spp of each point of a time ladder for configuration `ci`: from
+/// `pilots.json` when it holds this configuration's pilot, else measured
+/// by a pilot render of `scene` (if `measure`) and stored there. Measured
+/// once, so that every task of a sharded study renders the same spp.
+pub(super) fn pilot_spps(
+    study: &Study,
+    out: &Path,
+    ci: usize,
+    scene: &mut Scene,
+    bar: &Bar,
+    measure: bool,
+) -> Result<Vec<u32>> {
+    let d = &study.desc;
+    let c = &d.configurations[ci];
+    let ladder = d.budget.ladder().1;
+    let key = desc::fingerprint(
+        &serde_json::json!({
+            "shared": study.shared_key(),
+            "estimators": c.estimators(),
+            "ladder": ladder,
+            "pilot_spp": d.budget.pilot_spp,
+        })
+        .to_string(),
+    );
+    let path = out.join("pilots.json");
+    let mut all: BTreeMap<String, Pilot> = match std::fs::read(&path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| Error::File {
+            file: path.clone(),
+            message: format!("cannot read the pilots of an earlier run ({e}); delete it"),
+        })?,
+        Err(_) => BTreeMap::new(),
+    };
+    if let Some(p) = all.get(&c.name)
+        && p.key == key
+        && p.spp.len() == ladder.len()
+    {
+        return Ok(p.spp.clone());
+    }
+    if !measure {
+        return Err(Error::File {
+            file: study.file.clone(),
+            message: format!(
+                "configurations[{ci}] ({}): the spp of a time ladder come from a pilot render \
+                 measured once for all tasks, and {} has none for it: run `voltrace study {} \
+                 --reference --merge` (or `--reference`) before the tasks",
+                c.name,
+                path.display(),
+                study.file.display()
+            ),
+        });
+    }
+    scene.settings.spp = d.budget.pilot_spp;
+    scene.settings.seed = d.budget.seed ^ 0x7069_6c6f_7400_0000;
+    bar.add(pixels_samples(scene));
+    bar.message(format!("{} pilot", c.name));
+    let m = render_measured(scene, bar);
+    let per_spp = (m.wall_s / d.budget.pilot_spp as f64).max(1e-9);
+    let spps: Vec<u32> = ladder
+        .iter()
+        .map(|t| (t / per_spp).round().clamp(1.0, u32::MAX as f64) as u32)
+        .collect();
+    all.insert(
+        c.name.clone(),
+        Pilot {
+            key,
+            seconds_per_spp: per_spp,
+            spp: spps.clone(),
+        },
+    );
+    let json = serde_json::to_vec_pretty(&all).map_err(|e| Error::File {
+        file: path.clone(),
+        message: e.to_string(),
+    })?;
+    output::write_atomic(&path, &json)?;
+    Ok(spps)
 }
 
 fn sort_rows(rows: &mut [Row], names: &[String]) {
@@ -827,215 +747,3 @@ fn point_images(
     Ok(v)
 }
 
-/// File names of the figures, relative to the output folder.
-#[derive(Clone, Debug, Default)]
-pub struct Figures {
-    /// Error against time.
-    pub error_time: String,
-    /// Error against spp.
-    pub error_spp: String,
-    /// Efficiency bars.
-    pub efficiency: String,
-    /// The reference preview.
-    pub reference: String,
-    /// Per configuration: (name, relative-error image, variance image).
-    pub images: Vec<(String, String, String)>,
-    /// Budget value of the false-colour images.
-    pub image_budget: f64,
-}
-
-fn figures(
-    study: &Study,
-    out: &Path,
-    rows: &[Row],
-    reference: &Reference,
-    bar: &Bar,
-) -> Result<Figures> {
-    let d = &study.desc;
-    let repeats = d.budget.repeats;
-    let (kind, ladder) = d.budget.ladder();
-    let mut rel_series = Vec::new();
-    let mut spp_series = Vec::new();
-    let mut bars = Vec::new();
-    let image_point = d.image_point();
-    let mut best = 0.0f64;
-    let mut effs = Vec::new();
-    for c in &d.configurations {
-        let pts = results::points(rows, &c.name, repeats);
-        let range = |p: &results::Point, f: &dyn Fn(&Row) -> f64| {
-            let v: Vec<f64> = rows
-                .iter()
-                .filter(|r| r.config == c.name && r.point == p.point)
-                .map(f)
-                .collect();
-            (
-                v.iter().copied().fold(f64::INFINITY, f64::min),
-                v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            )
-        };
-        rel_series.push(Series {
-            label: c.label().to_string(),
-            points: pts
-                .iter()
-                .map(|p| {
-                    let (lo, hi) = range(p, &|r| r.rel_mse);
-                    (p.wall_s, p.rel_mse, lo, hi)
-                })
-                .collect(),
-        });
-        spp_series.push(Series {
-            label: c.label().to_string(),
-            points: pts
-                .iter()
-                .map(|p| (p.spp, p.rmse(), p.rmse_range.0, p.rmse_range.1))
-                .collect(),
-        });
-        let e = pts
-            .iter()
-            .find(|p| p.point == image_point)
-            .map_or(f64::NAN, |p| p.efficiency());
-        if e.is_finite() {
-            best = best.max(e);
-        }
-        // Names, not labels: they are short enough to sit under a bar.
-        effs.push((c.name.clone(), e));
-    }
-    for (l, e) in effs {
-        bars.push((l, if best > 0.0 { e / best } else { f64::NAN }));
-    }
-    let target = d.metrics.target_rel_mse;
-    plot::line_plot(
-        &out.join("error_time.png"),
-        "Relative MSE against render time",
-        "wall-clock render time (s)",
-        "relative MSE",
-        &rel_series,
-        Some((target, "target")),
-        Some((-1.0, "slope -1")),
-    )?;
-    plot::line_plot(
-        &out.join("error_spp.png"),
-        "RMSE against samples per pixel",
-        "samples per pixel",
-        "RMSE",
-        &spp_series,
-        None,
-        Some((-0.5, "slope -1/2")),
-    )?;
-    let budget = ladder.get(image_point).copied().unwrap_or(0.0);
-    plot::bar_plot(
-        &out.join("efficiency.png"),
-        &format!(
-            "Efficiency 1/(MSE x time) relative to the best, at {} = {budget}",
-            kind.name()
-        ),
-        "relative efficiency",
-        &bars,
-    )?;
-    let exposure = 0.0;
-    output::write_png_preview(&out.join("reference.png"), &reference.image, exposure)?;
-
-    // False-colour images at the chosen budget, on shared scales.
-    let eps = d.metrics.relative_epsilon;
-    let mut rel_maps = Vec::new();
-    let mut var_maps = Vec::new();
-    let mut names = Vec::new();
-    let mut scene_cache: Option<(String, Scene)> = None;
-    for (ci, c) in d.configurations.iter().enumerate() {
-        let complete = (0..repeats).all(|r| {
-            rows.iter()
-                .any(|x| x.config == c.name && x.point == image_point && x.repeat == r)
-        });
-        if !complete {
-            continue;
-        }
-        let mut imgs = Vec::new();
-        for r in 0..repeats {
-            let path = cache_path(out, &c.name, image_point, r);
-            match output::read_exr(&path) {
-                Ok((im, _))
-                    if (im.width, im.height) == (reference.image.width, reference.image.height) =>
-                {
-                    imgs.push(im)
-                }
-                _ => {
-                    if scene_cache.as_ref().map(|s| &s.0) != Some(&c.name) {
-                        scene_cache = Some((
-                            c.name.clone(),
-                            study.scene(&c.estimators(), &format!("configurations[{ci}]"))?,
-                        ));
-                    }
-                    let scene = &mut scene_cache
-                        .as_mut()
-                        .map(|s| &mut s.1)
-                        .ok_or_else(|| Error::Usage("internal: no scene".into()))?;
-                    let row = rows
-                        .iter()
-                        .find(|x| x.config == c.name && x.point == image_point && x.repeat == r)
-                        .ok_or_else(|| Error::Usage("internal: no row".into()))?;
-                    scene.settings.spp = row.spp;
-                    scene.settings.seed = row.seed;
-                    bar.add(pixels_samples(scene));
-                    bar.message(format!("{} re-render for images", c.name));
-                    let m = render_measured(scene, bar);
-                    write_cache(&path, &m.image, row.seed, row.spp)?;
-                    imgs.push(m.image);
-                }
-            }
-        }
-        let rel =
-            metrics::relative_error_map(&imgs[0], &reference.image, eps).map_err(|message| {
-                Error::File {
-                    file: study.file.clone(),
-                    message,
-                }
-            })?;
-        let refs: Vec<&Image> = imgs.iter().collect();
-        rel_maps.push(rel);
-        var_maps.push(metrics::variance_map(&refs));
-        names.push(c.name.clone());
-    }
-    let rel_range = plot::log_range(rel_maps.iter().map(|m| m.as_slice()));
-    let var_range = plot::log_range(var_maps.iter().map(|m| m.as_slice()));
-    let (w, h) = (reference.image.width, reference.image.height);
-    let scale = d.images.scale.unwrap_or_else(|| plot::auto_scale(w, h));
-    let img_dir = out.join("images");
-    std::fs::create_dir_all(&img_dir).map_err(io(&img_dir))?;
-    let mut images = Vec::new();
-    for (i, name) in names.iter().enumerate() {
-        let label = d
-            .configurations
-            .iter()
-            .find(|c| &c.name == name)
-            .map_or(name.as_str(), |c| c.label());
-        let rel = format!("images/relerr_{name}.png");
-        let var = format!("images/variance_{name}.png");
-        plot::false_colour(
-            &out.join(&rel),
-            &rel_maps[i],
-            w,
-            h,
-            scale,
-            rel_range,
-            &format!("{label}: relative error"),
-        )?;
-        plot::false_colour(
-            &out.join(&var),
-            &var_maps[i],
-            w,
-            h,
-            scale,
-            var_range,
-            &format!("{label}: variance of the pixel mean"),
-        )?;
-        images.push((name.clone(), rel, var));
-    }
-    Ok(Figures {
-        error_time: "error_time.png".into(),
-        error_spp: "error_spp.png".into(),
-        efficiency: "efficiency.png".into(),
-        reference: "reference.png".into(),
-        images,
-        image_budget: budget,
-    })
-}

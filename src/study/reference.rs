@@ -1,0 +1,432 @@
+//! The reference every render is measured against: an EXR file, or a render
+//! (the `raymarch` integrator or a high-spp Monte Carlo render) cached in
+//! `cache/reference.exr` and reused while its description is unchanged.
+//!
+//! A rendered reference is its own stage, which a cluster runs as a job
+//! array before the renders of the study:
+//!
+//! - `voltrace study S.toml --reference --shard I/N` renders task `I`'s share
+//!   ([`super::plan::reference_share`]) as a part file
+//!   `cache/reference-parts/KEY/I-of-N.npz` (KEY: the reference's
+//!   fingerprint, so parts of an older description are never mixed in), with
+//!   its render time beside it in `I-of-N.json`. A part that is already there
+//!   and complete, of this scene and build, is not rendered again; a retried
+//!   task writes the same bytes.
+//! - `voltrace study S.toml --reference --merge` merges the parts of a
+//!   complete set (every `I` of one `N`) into `cache/reference.exr`, bitwise
+//!   the reference rendered in one piece, and refuses a set with missing
+//!   parts, naming them. A rows task or a collect that finds a complete set
+//!   but no `reference.exr` merges them itself (a rows task in memory only:
+//!   many of them run at once).
+//! - `voltrace study S.toml --reference` renders it in one piece.
+
+use super::desc::ReferenceDesc;
+use super::plan::{Study, estimator_text, folder, io, reference_share};
+use super::run::{Bar, pixels_samples, render_measured};
+use crate::error::{Error, Result};
+use crate::film::Image;
+use crate::output::{self, RenderMetadata};
+use crate::render::identity::Identity;
+use crate::render::part::{self, Info, Kind};
+use crate::render::{self, Controls, Finish, Job, RenderState};
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+
+/// The reference image and how it was obtained (for the report).
+pub struct Reference {
+    /// The image.
+    pub image: Image,
+    /// One line for the report.
+    pub description: String,
+    /// Render time, seconds (0 for a file).
+    pub render_time_s: f64,
+}
+
+/// What the report says of the reference; `spp` for a rendered one.
+fn describe(study: &Study, spp: u32) -> String {
+    let d = &study.desc;
+    match &d.reference {
+        ReferenceDesc::Raymarch { step, rule } => format!(
+            "the deterministic `raymarch` integrator, step {step}{}",
+            rule.as_ref()
+                .map_or(String::new(), |r| format!(", {r} rule"))
+        ),
+        ReferenceDesc::Render { seed, .. } => {
+            let e = d.reference.estimators();
+            format!(
+                "a {spp}-spp render ({}), seed {seed}, cached in cache/reference.exr",
+                estimator_text(&e)
+            )
+        }
+        ReferenceDesc::Exr { file } => format!("the EXR file `{file}`"),
+    }
+}
+
+fn cache_file(out: &Path) -> PathBuf {
+    out.join("cache").join("reference.exr")
+}
+
+/// The folder of the reference's part files (see the module docs).
+pub fn parts_dir(study: &Study, out: &Path) -> PathBuf {
+    out.join("cache")
+        .join("reference-parts")
+        .join(study.reference_key())
+}
+
+fn attribute(name: &str) -> String {
+    format!("{}{name}", output::attributes::PREFIX)
+}
+
+fn find<'a>(attrs: &'a [(String, String)], name: &str) -> Option<&'a str> {
+    attrs
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| v.as_str())
+}
+
+/// The reference given as a file (`type = "exr"`), or `None`.
+fn from_file(study: &Study) -> Result<Option<Reference>> {
+    let ReferenceDesc::Exr { file } = &study.desc.reference else {
+        return Ok(None);
+    };
+    let p = folder(&study.file).join(file);
+    let (image, _) = output::read_exr(&p)?;
+    Ok(Some(Reference {
+        image,
+        description: describe(study, 0),
+        render_time_s: 0.0,
+    }))
+}
+
+/// `cache/reference.exr`, if it holds this study's reference.
+fn cached(study: &Study, out: &Path) -> Option<Reference> {
+    let key = study.reference_key();
+    let cached = cache_file(out);
+    let attr = attribute("study_reference_key");
+    if cached.exists()
+        && let Ok((image, attrs)) = output::read_exr(&cached)
+        && attrs.iter().any(|(k, v)| *k == attr && *v == key)
+    {
+        let time = find(&attrs, output::attributes::RENDER_TIME)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0.0);
+        let spp = find(&attrs, output::attributes::SPP)
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(0);
+        let mut description = describe(study, spp);
+        if let Some(n) = find(&attrs, &attribute("study_reference_parts")) {
+            description.push_str(&format!(", rendered in {n} parts"));
+        }
+        return Some(Reference {
+            image,
+            description,
+            render_time_s: time,
+        });
+    }
+    None
+}
+
+/// The scene of the reference (with a `render` reference's spp and seed).
+fn scene(study: &Study) -> Result<crate::scene::Scene> {
+    let d = &study.desc;
+    let mut scene = study.scene(&d.reference.estimators(), "reference")?;
+    if let ReferenceDesc::Render { spp, seed, .. } = &d.reference {
+        scene.settings.spp = *spp;
+        scene.settings.seed = *seed;
+    }
+    Ok(scene)
+}
+
+/// The reference for a run that may render it: the file, the cache, a
+/// complete set of parts (merged and cached), or rendered in one piece and
+/// cached.
+pub(super) fn reference(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
+    if let Some(r) = from_file(study)? {
+        return Ok(r);
+    }
+    if let Some(r) = cached(study, out) {
+        return Ok(r);
+    }
+    match parts(study, out)? {
+        Parts::Complete(m) => return write_merged(study, out, m),
+        Parts::Incomplete(missing) => bar.note(&format!(
+            "the reference's parts are incomplete ({missing}): rendering it in one piece"
+        )),
+        Parts::None => {}
+    }
+    let key = study.reference_key();
+    let cached = cache_file(out);
+    let scene = scene(study)?;
+    bar.add(pixels_samples(&scene));
+    bar.message("reference".into());
+    let m = render_measured(&scene, bar);
+    let spp = render::samples_per_pixel(&scene);
+    let meta = RenderMetadata {
+        seed: scene.settings.seed,
+        spp,
+        render_time_s: m.wall_s,
+        setup_time_s: scene.setup_time_s,
+        version: env!("CARGO_PKG_VERSION").into(),
+        extra: vec![("study_reference_key".into(), key)],
+    };
+    std::fs::create_dir_all(out.join("cache")).map_err(io(out))?;
+    output::write_exr(&cached, &m.image, &meta)?;
+    Ok(Reference {
+        image: m.image,
+        description: describe(study, spp),
+        render_time_s: m.wall_s,
+    })
+}
+
+/// The reference for a run that must not render it (a rows task, the
+/// collect): the file, the cache, or a complete set of parts (merged; also
+/// cached if `write`); else an error that says which stage to run.
+pub(super) fn ready(study: &Study, out: &Path, write: bool) -> Result<Reference> {
+    if let Some(r) = from_file(study)? {
+        return Ok(r);
+    }
+    if let Some(r) = cached(study, out) {
+        return Ok(r);
+    }
+    let file = study.file.display();
+    let message = match parts(study, out)? {
+        Parts::Complete(m) if write => return write_merged(study, out, m),
+        Parts::Complete(m) => return Ok(m.reference(study)),
+        Parts::Incomplete(missing) => format!(
+            "the reference is not ready: {missing}; render them with `voltrace study {file} \
+             --reference --shard I/N`, then `voltrace study {file} --reference --merge`"
+        ),
+        Parts::None => format!(
+            "the reference is not ready (no cache/reference.exr and no parts): run the \
+             reference stage first, `voltrace study {file} --reference` (one task) or \
+             `--reference --shard I/N` for every I and then `--reference --merge`"
+        ),
+    };
+    Err(Error::File {
+        file: study.file.clone(),
+        message,
+    })
+}
+
+/// A merged set of reference parts.
+struct MergedParts {
+    image: Image,
+    seed: u64,
+    spp: u32,
+    count: u32,
+    render_time_s: f64,
+}
+
+impl MergedParts {
+    fn reference(self, study: &Study) -> Reference {
+        Reference {
+            description: format!(
+                "{}, rendered in {} parts",
+                describe(study, self.spp),
+                self.count
+            ),
+            image: self.image,
+            render_time_s: self.render_time_s,
+        }
+    }
+}
+
+/// What the parts folder holds.
+enum Parts {
+    /// No part files.
+    None,
+    /// Parts, but no complete set: which are missing.
+    Incomplete(String),
+    /// A complete set, merged.
+    Complete(MergedParts),
+}
+
+/// `I-of-N.npz` as `(I, N)`.
+fn part_name(path: &Path) -> Option<(u32, u32)> {
+    let stem = path.file_name()?.to_str()?.strip_suffix(".npz")?;
+    let (i, n) = stem.split_once("-of-")?;
+    Some((i.parse().ok()?, n.parse().ok()?))
+}
+
+fn part_path(dir: &Path, index: u32, count: u32) -> PathBuf {
+    dir.join(format!("{index}-of-{count}.npz"))
+}
+
+/// Finds the reference's parts; merges the complete set of the smallest
+/// count `N` that has one.
+fn parts(study: &Study, out: &Path) -> Result<Parts> {
+    let dir = parts_dir(study, out);
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(Parts::None);
+    };
+    let mut groups: BTreeMap<u32, BTreeSet<u32>> = BTreeMap::new();
+    for e in entries.flatten() {
+        if let Some((i, n)) = part_name(&e.path())
+            && i < n
+        {
+            groups.entry(n).or_default().insert(i);
+        }
+    }
+    if groups.is_empty() {
+        return Ok(Parts::None);
+    }
+    let mut missing_text = Vec::new();
+    for (&n, have) in &groups {
+        let any = part_path(&dir, *have.iter().next().unwrap_or(&0), n);
+        let (meta, _) = part::read_header(&any)?;
+        let expected: Vec<u32> = (0..n)
+            .filter(|&i| reference_share(i, n, meta.spp, meta.width, meta.height).is_some())
+            .collect();
+        let missing: Vec<String> = expected
+            .iter()
+            .filter(|i| !have.contains(i))
+            .map(|i| format!("{i}/{n}"))
+            .collect();
+        if !missing.is_empty() {
+            missing_text.push(format!(
+                "parts {} of {n} are missing in {}",
+                missing.join(", "),
+                dir.display()
+            ));
+            continue;
+        }
+        let paths: Vec<PathBuf> = expected.iter().map(|&i| part_path(&dir, i, n)).collect();
+        let merged = render::merge::merge(&paths)?;
+        let render_time_s = paths
+            .iter()
+            .map(|p| {
+                std::fs::read(p.with_extension("json"))
+                    .ok()
+                    .and_then(|b| serde_json::from_slice::<serde_json::Value>(&b).ok())
+                    .and_then(|v| v["render_time_s"].as_f64())
+                    .unwrap_or(f64::NAN)
+            })
+            .sum();
+        return Ok(Parts::Complete(MergedParts {
+            image: merged.state.output(Finish::Complete).image,
+            seed: merged.info.identity.seed,
+            spp: merged.state.job.spp,
+            count: n,
+            render_time_s,
+        }));
+    }
+    Ok(Parts::Incomplete(missing_text.join("; ")))
+}
+
+/// Writes merged parts as `cache/reference.exr`.
+fn write_merged(study: &Study, out: &Path, m: MergedParts) -> Result<Reference> {
+    let meta = RenderMetadata {
+        seed: m.seed,
+        spp: m.spp,
+        render_time_s: m.render_time_s,
+        setup_time_s: f64::NAN,
+        version: env!("CARGO_PKG_VERSION").into(),
+        extra: vec![
+            ("study_reference_key".into(), study.reference_key()),
+            ("study_reference_parts".into(), m.count.to_string()),
+        ],
+    };
+    std::fs::create_dir_all(out.join("cache")).map_err(io(out))?;
+    output::write_exr(&cache_file(out), &m.image, &meta)?;
+    Ok(m.reference(study))
+}
+
+/// What [`render_part`] did.
+pub(super) enum PartDone {
+    /// Wrote this part file.
+    Wrote(PathBuf),
+    /// Nothing to do, and why.
+    Skipped(&'static str),
+}
+
+/// `--reference --shard I/N`: renders task `index` of `count`'s part of the
+/// reference, unless the reference is a file, is cached already, the task's
+/// share is empty, or its part is there already.
+pub(super) fn render_part(
+    study: &Study,
+    out: &Path,
+    index: u32,
+    count: u32,
+    bar: &Bar,
+) -> Result<PartDone> {
+    if from_file(study)?.is_some() {
+        return Ok(PartDone::Skipped("the reference is an EXR file"));
+    }
+    if cached(study, out).is_some() {
+        return Ok(PartDone::Skipped("cache/reference.exr is there already"));
+    }
+    let scene = scene(study)?;
+    let spp = render::samples_per_pixel(&scene);
+    let (w, h) = (scene.settings.width, scene.settings.height);
+    let Some((samples, crop)) = reference_share(index, count, spp, w, h) else {
+        return Ok(PartDone::Skipped(
+            "more tasks than the reference has samples per pixel and rows: this one has none",
+        ));
+    };
+    let dir = parts_dir(study, out);
+    let path = part_path(&dir, index, count);
+    let identity = Identity::of(&scene);
+    if let Ok((meta, _)) = part::read_header(&path)
+        && meta.complete
+        && meta.samples == [samples.start, samples.end]
+        && meta.crop == [crop.x0, crop.y0, crop.x1, crop.y1]
+        && identity.differences(&meta.identity, "", "").is_none()
+    {
+        return Ok(PartDone::Skipped("its part is there already"));
+    }
+    let job = Job::new(&scene, Some(samples), Some(crop)).map_err(|m| Error::File {
+        file: study.file.clone(),
+        message: format!("reference: {m}"),
+    })?;
+    let mut state = RenderState::new(job, scene.media.len());
+    bar.add(state.job.total_samples());
+    bar.message(format!("reference part {index}/{count}"));
+    render::pass::run(&scene, &mut state, &mut Controls::default(), bar)?;
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let info = Info {
+        kind: Kind::Part,
+        identity,
+        scene_file: scene.file.display().to_string(),
+        medium_names: scene.medium_names.clone(),
+        header: vec![("study_reference_key".into(), study.reference_key())],
+        preview_exposure: scene.settings.preview_exposure,
+        setup_time_s: scene.setup_time_s,
+    };
+    part::write(&path, &state, &info)?;
+    let times = serde_json::json!({
+        "render_time_s": state.render_time_s,
+        "setup_time_s": scene.setup_time_s,
+        "threads": rayon::current_num_threads(),
+    });
+    output::write_atomic(&path.with_extension("json"), times.to_string().as_bytes())?;
+    Ok(PartDone::Wrote(path))
+}
+
+/// `--reference --merge`: merges a complete set of parts into
+/// `cache/reference.exr`. Returns whether it merged (not when the reference
+/// is a file or cached already); an error names the missing parts.
+pub(super) fn merge_parts(study: &Study, out: &Path) -> Result<bool> {
+    if from_file(study)?.is_some() || cached(study, out).is_some() {
+        return Ok(false);
+    }
+    let file = study.file.display();
+    let message = match parts(study, out)? {
+        Parts::Complete(m) => {
+            write_merged(study, out, m)?;
+            return Ok(true);
+        }
+        Parts::Incomplete(missing) => format!(
+            "--reference --merge: {missing}; re-run those tasks (`voltrace study {file} \
+             --reference --shard I/N`) and merge again"
+        ),
+        Parts::None => format!(
+            "--reference --merge: no reference parts in {}: run `voltrace study {file} \
+             --reference --shard I/N` for every I first",
+            parts_dir(study, out).display()
+        ),
+    };
+    Err(Error::File {
+        file: study.file.clone(),
+        message,
+    })
+}
