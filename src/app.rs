@@ -17,6 +17,7 @@ use crate::render::identity::Identity;
 use crate::render::part::{self, Info, Kind};
 use crate::render::{self, Controls, Finish, Job, NoProgress, PassSize, Progress, RenderState};
 use crate::scene::{self, Overrides, Scene};
+use crate::study::Stage;
 use shard::ShardSpec;
 
 pub use crate::render::with_threads;
@@ -565,14 +566,77 @@ pub fn phase_command(spec: &str, out: &Path, samples: usize, seed: u64) -> Resul
     Ok(())
 }
 
-/// `voltrace study STUDY.toml`.
-pub fn study_command(
-    study: &Path,
-    out: Option<&Path>,
-    threads: Option<usize>,
-    quiet: bool,
-) -> Result<()> {
-    crate::study::run_study(study, out, threads, quiet)
+/// Options of `voltrace study`.
+#[derive(Clone, Debug, Default)]
+pub struct StudyOptions {
+    /// The study file.
+    pub study: PathBuf,
+    /// Output folder (`--out`).
+    pub out: Option<PathBuf>,
+    /// Worker threads (`--threads`).
+    pub threads: Option<usize>,
+    /// No progress bar (`--quiet`).
+    pub quiet: bool,
+    /// This task's share (`--shard`).
+    pub shard: Option<ShardSpec>,
+    /// Only the reference stage (`--reference`).
+    pub reference: bool,
+    /// With `reference`: merge its parts (`--merge`).
+    pub merge: bool,
+    /// The report from every task's rows (`--collect`).
+    pub collect: bool,
+}
+
+impl StudyOptions {
+    /// The stage these flags ask for; `env` reads the scheduler's
+    /// environment for `--shard auto`.
+    pub fn stage(&self, env: &dyn Fn(&str) -> Option<String>) -> Result<Stage> {
+        let shard = match self.shard {
+            Some(spec) => Some(
+                spec.resolve(env)
+                    .map_err(|m| usage(format!("study --shard: {m}")))?,
+            ),
+            None => None,
+        };
+        Ok(match (self.reference, self.merge, self.collect, shard) {
+            (false, true, _, _) => {
+                return Err(usage(
+                    "study --merge merges the reference's parts: give --reference too",
+                ));
+            }
+            (_, _, true, Some(_)) | (true, _, true, _) => {
+                return Err(usage(
+                    "study --collect renders nothing: give it without --shard or --reference",
+                ));
+            }
+            (true, true, _, Some(_)) => {
+                return Err(usage(
+                    "study --reference --merge merges every part: give it without --shard",
+                ));
+            }
+            (false, _, true, None) => Stage::Collect,
+            (true, true, _, None) => Stage::ReferenceMerge,
+            (true, false, _, Some((index, count))) => Stage::ReferencePart { index, count },
+            (true, false, _, None) => Stage::Reference,
+            (false, false, false, Some((index, count))) => Stage::Rows { index, count },
+            (false, false, false, None) => Stage::All,
+        })
+    }
+}
+
+/// `voltrace study STUDY.toml [--shard I/N] [--reference [--merge]] [--collect]`.
+pub fn study_command(opts: &StudyOptions) -> Result<()> {
+    let stage = opts.stage(&|k| std::env::var(k).ok())?;
+    crate::study::run::run(
+        &opts.study,
+        &crate::study::RunOptions {
+            out: opts.out.clone(),
+            threads: opts.threads,
+            quiet: opts.quiet,
+            stage,
+        },
+    )
+    .map(|_| ())
 }
 
 /// `voltrace compare TEST.exr REFERENCE.exr`.

@@ -269,6 +269,25 @@ struct StudyArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+    /// Run only task I of N's share of the study's renders (I from 0),
+    /// writing its rows to shards/rows-I-of-N.json; with --reference, that
+    /// task's part of the reference. "auto" reads SLURM_ARRAY_TASK_ID and
+    /// SLURM_ARRAY_TASK_COUNT, "auto/N" also JOB_COMPLETION_INDEX
+    /// (Kubernetes Indexed Jobs). See docs/CLUSTER.md.
+    #[arg(long, value_name = "I/N|auto|auto/N", value_parser = ShardSpec::parse)]
+    shard: Option<ShardSpec>,
+    /// Only the reference stage: render the cached reference (and measure a
+    /// time ladder's pilots); with --shard, one part of it; with --merge,
+    /// merge its parts.
+    #[arg(long)]
+    reference: bool,
+    /// With --reference: merge the reference's parts into cache/reference.exr.
+    #[arg(long, requires = "reference", conflicts_with = "shard")]
+    merge: bool,
+    /// Write the report from the rows of every task; renders nothing new and
+    /// fails, naming them, if renders are missing.
+    #[arg(long, conflicts_with_all = ["shard", "reference"])]
+    collect: bool,
 }
 
 #[derive(Args, Debug)]
@@ -292,12 +311,16 @@ fn main() -> ExitCode {
         }),
         Some(Command::Render(a)) => app::render_command(&render_options(*a)),
         Some(Command::Phase(a)) => done(app::phase_command(&a.spec, &a.out, a.samples, a.seed)),
-        Some(Command::Study(a)) => done(app::study_command(
-            &a.study,
-            a.out.as_deref(),
-            a.threads,
-            a.quiet,
-        )),
+        Some(Command::Study(a)) => done(app::study_command(&app::StudyOptions {
+            study: a.study,
+            out: a.out,
+            threads: a.threads,
+            quiet: a.quiet,
+            shard: a.shard,
+            reference: a.reference,
+            merge: a.merge,
+            collect: a.collect,
+        })),
         Some(Command::Compare(a)) => done(app::compare_command(
             &a.test,
             &a.reference,

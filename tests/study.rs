@@ -125,6 +125,7 @@ fn run_quiet(study: &Path, out: &Path) -> StudyRun {
             out: Some(out.to_path_buf()),
             threads: None,
             quiet: true,
+            ..RunOptions::default()
         },
     )
     .unwrap_or_else(|e| panic!("study failed: {e}"))
@@ -336,6 +337,7 @@ fn bad_study_files_name_the_file_and_key() {
                 out: Some(f.parent().unwrap().join("out")),
                 threads: Some(1),
                 quiet: true,
+                ..RunOptions::default()
             },
         )
         .err()

@@ -3,10 +3,10 @@
 //! and the figures inlined.
 
 use super::desc::DepthValue;
-use super::machine;
-use super::results::{self, Row};
 use super::figures::Figures;
+use super::machine;
 use super::plan::{Study, estimator_text};
+use super::results::{self, Row};
 use std::fmt::Write;
 
 /// Everything the report needs.

@@ -200,7 +200,6 @@ pub(super) fn pixels_samples(scene: &Scene) -> u64 {
         * render::samples_per_pixel(scene) as u64
 }
 
-
 pub(super) fn cache_path(out: &Path, config: &str, point: usize, repeat: u32) -> PathBuf {
     out.join("cache")
         .join(config)
@@ -746,4 +745,3 @@ fn point_images(
     }
     Ok(v)
 }
-
