@@ -149,3 +149,51 @@ fn job_arrays_on_a_real_slurm_equal_the_single_machine_results() {
         );
     }
 }
+
+/// The shipped scripts parse (`bash -n`), and every Kubernetes Indexed Job
+/// passes `--shard auto/N` with `N` = its `completions` (pods get no count).
+#[test]
+fn shipped_scripts_parse_and_indexed_jobs_give_their_count() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut scripts = 0;
+    for dir in ["scripts/slurm", "tests/cluster"] {
+        for e in std::fs::read_dir(root.join(dir)).unwrap() {
+            let p = e.unwrap().path();
+            let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
+            if ext == "sh" || ext == "sbatch" {
+                let out = Command::new("bash").arg("-n").arg(&p).output().unwrap();
+                assert!(
+                    out.status.success(),
+                    "{}: {}",
+                    p.display(),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                scripts += 1;
+            }
+        }
+    }
+    assert!(scripts >= 10, "{scripts} scripts");
+    let mut indexed = 0;
+    for f in ["render-job.yaml", "study-jobs.yaml"] {
+        let text = std::fs::read_to_string(root.join("scripts/k8s").join(f)).unwrap();
+        for doc in text.split("\n---\n") {
+            if !doc.contains("completionMode: Indexed") {
+                continue;
+            }
+            let completions: u32 = doc
+                .lines()
+                .find_map(|l| l.trim().strip_prefix("completions:"))
+                .unwrap_or_else(|| panic!("{f}: an Indexed Job without completions"))
+                .trim()
+                .parse()
+                .unwrap();
+            let shard = format!("\"auto/{completions}\"");
+            assert!(
+                doc.contains(&shard),
+                "{f}: an Indexed Job of {completions} completions without {shard}"
+            );
+            indexed += 1;
+        }
+    }
+    assert_eq!(indexed, 3);
+}
