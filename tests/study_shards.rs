@@ -155,15 +155,13 @@ fn missing_tasks_and_parts_are_named_and_a_plain_run_fills_them_in() {
     let out = f.parent().unwrap().join("out");
     // Rows before the reference: refused, saying which stage to run.
     let e = stage(&f, &out, Stage::Rows { index: 0, count: 3 })
-        .err()
-        .expect("a task without a reference")
+        .expect_err("a task without a reference")
         .to_string();
     assert!(e.contains("study.toml") && e.contains("--reference"), "{e}");
     // A merge with a part missing names it.
     ok(&f, &out, Stage::ReferencePart { index: 0, count: 2 });
     let e = stage(&f, &out, Stage::ReferenceMerge)
-        .err()
-        .expect("a merge with part 1/2 missing")
+        .expect_err("a merge with part 1/2 missing")
         .to_string();
     assert!(e.contains("parts 1/2 of 2 are missing"), "{e}");
     ok(&f, &out, Stage::ReferencePart { index: 1, count: 2 });
@@ -171,8 +169,7 @@ fn missing_tasks_and_parts_are_named_and_a_plain_run_fills_them_in() {
     let n0 = ok(&f, &out, Stage::Rows { index: 0, count: 3 }).measured;
     let n2 = ok(&f, &out, Stage::Rows { index: 2, count: 3 }).measured;
     let e = stage(&f, &out, Stage::Collect)
-        .err()
-        .expect("a collect with task 1/3 missing")
+        .expect_err("a collect with task 1/3 missing")
         .to_string();
     assert!(
         e.contains("with 3 tasks they are those of --shard 1/3") && e.contains("no row yet"),

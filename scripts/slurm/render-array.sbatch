@@ -10,8 +10,7 @@
 # the PATH). The --array given to sbatch wins over the line below.
 #
 # A part is reproducible bytes, so a failed task I is re-run alone, with the
-# same arguments: `scontrol requeue JOBID_I` while Slurm still knows the job,
-# else `SHARDS=N sbatch --array=I render-array.sbatch ...`. (A bare
+# same arguments: `SHARDS=N sbatch --array=I render-array.sbatch ...`. (A bare
 # `--array=I` would be a 1-task array, and `--shard auto` the whole range;
 # SHARDS=N makes it `--shard I/N`, I = SLURM_ARRAY_TASK_ID.) See
 # docs/CLUSTER.md.

@@ -8,8 +8,7 @@
 # Tasks write into one output folder, each only its own files
 # (OUT/shards/rows-I-of-N.json, OUT/cache/...). A task whose rows are all
 # there already does nothing, so a failed task I is re-run alone, with the
-# same arguments: `scontrol requeue JOBID_I` while Slurm still knows the job,
-# else `SHARDS=N sbatch --array=I study-array.sbatch ...` (`--shard I/N`; a
+# same arguments: `SHARDS=N sbatch --array=I study-array.sbatch ...` (`--shard I/N`; a
 # bare `--array=I` would be a 1-task array that does every render).
 # submit-study.sh chains the whole study.
 #SBATCH --job-name=voltrace-study

@@ -3,12 +3,12 @@
 //! image budget (re-rendered, deterministically, when their cached renders
 //! are gone).
 
+use super::measure::{Bar, cache_path, pixels_samples, render_measured, write_cache};
 use super::metrics;
 use super::plan::{Study, io};
 use super::plot::{self, Series};
 use super::reference::Reference;
 use super::results::{self, Row};
-use super::run::{Bar, cache_path, pixels_samples, render_measured, write_cache};
 use crate::error::{Error, Result};
 use crate::film::Image;
 use crate::output;

@@ -8,14 +8,16 @@
 //! The plan (what to render):
 //! - [`desc`]: the study file (serde, every error names the key);
 //! - [`plan`]: the study loaded, its fingerprints and scenes, the list of
-//!   renders and their split into shards.
+//!   renders and their split into shards, the stages of a run.
 //!
 //! The run (rendering, resuming, shards):
-//! - [`run`]: orchestration (renders, timing, caching, resuming, pilots);
+//! - [`run`]: orchestration (the stages, renders, resuming);
+//! - [`measure`]: one render with its timings, the progress bar, the cache;
+//! - [`pilot`]: a time ladder's pilot renders (`pilots.json`);
 //! - [`reference`]: the reference: a file, cached, rendered, or merged from
 //!   parts;
 //! - [`shard`]: a study spread over the tasks of a cluster job (rows files,
-//!   the reference stage, the collect);
+//!   the collect's check);
 //! - [`results`]: the result rows, CSV and JSON, aggregates;
 //! - [`machine`]: CPU model, cores, process CPU time.
 //!
@@ -33,7 +35,9 @@ pub mod compare;
 pub mod desc;
 pub mod figures;
 pub mod machine;
+pub mod measure;
 pub mod metrics;
+pub mod pilot;
 pub mod plan;
 pub mod plot;
 pub mod reference;
@@ -45,8 +49,8 @@ pub mod shard;
 use crate::error::Result;
 use std::path::Path;
 
-pub use plan::Study;
-pub use run::{RunOptions, Stage, StudyRun};
+pub use plan::{Stage, Study};
+pub use run::{RunOptions, StudyRun};
 
 /// Runs the study file `path`, writing into `out` (default: the study's
 /// `output` key, relative to the study file, or the study file's stem in the

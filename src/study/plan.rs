@@ -337,17 +337,48 @@ pub fn reference_share(
     }
     let y0 = (index as u64 * height as u64 / count as u64) as u32;
     let y1 = ((index as u64 + 1) * height as u64 / count as u64) as u32;
-    (y1 > y0).then(|| {
-        (
-            0..spp,
-            Rect {
-                x0: 0,
-                y0,
-                x1: width,
-                y1,
-            },
-        )
-    })
+    let band = Rect {
+        x0: 0,
+        y0,
+        x1: width,
+        y1,
+    };
+    (y1 > y0).then_some((0..spp, band))
+}
+
+/// Which part of a study a run does (the `voltrace study` flags; see
+/// `docs/CLUSTER.md` for the chain of jobs on a cluster).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum Stage {
+    /// Everything still missing (the reference, renders), then the report.
+    #[default]
+    All,
+    /// `--reference`: the reference in one piece, and a time ladder's
+    /// pilots ([`super::reference`]).
+    Reference,
+    /// `--reference --shard I/N`: task `index`'s part of the reference.
+    ReferencePart {
+        /// Task index, from 0.
+        index: u32,
+        /// Number of tasks.
+        count: u32,
+    },
+    /// `--reference --merge`: the reference's parts merged, and a time
+    /// ladder's pilots.
+    ReferenceMerge,
+    /// `--shard I/N`: task `index`'s renders
+    /// ([`super::plan::Study::share`]), their rows written to
+    /// `shards/rows-I-of-N.json` ([`super::shard`]); no report.
+    Rows {
+        /// Task index, from 0.
+        index: u32,
+        /// Number of tasks.
+        count: u32,
+    },
+    /// `--collect`: the report from every task's rows. Renders nothing
+    /// (except images whose cached render is gone, deterministically); an
+    /// error names the renders still missing and their tasks.
+    Collect,
 }
 
 #[cfg(test)]

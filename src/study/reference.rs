@@ -21,8 +21,8 @@
 //! - `voltrace study S.toml --reference` renders it in one piece.
 
 use super::desc::ReferenceDesc;
+use super::measure::{Bar, pixels_samples, render_measured};
 use super::plan::{Study, estimator_text, folder, io, reference_share};
-use super::run::{Bar, pixels_samples, render_measured};
 use crate::error::{Error, Result};
 use crate::film::Image;
 use crate::output::{self, RenderMetadata};

@@ -24,10 +24,11 @@
 //! measures the time per sample per pixel; each point then renders
 //! `round(time / time_per_spp)` spp (at least 1) and records its real time.
 
-use super::desc::{self, BudgetKind};
+use super::desc::BudgetKind;
 use super::figures::figures;
-use super::machine;
+use super::measure::{Bar, cache_path, pixels_samples, render_measured, write_cache};
 use super::metrics;
+use super::pilot::pilot_spps;
 use super::plan::{RenderId, io};
 use super::reference;
 use super::report;
@@ -35,17 +36,16 @@ use super::results::{self, Row};
 use super::shard;
 use crate::error::{Error, Result};
 use crate::film::Image;
-use crate::output::{self, RenderMetadata};
-use crate::render::{self, Progress};
+use crate::output;
+use crate::render;
 use crate::scene::Scene;
-use serde::{Deserialize, Serialize};
-use std::collections::{BTreeMap, HashSet};
+use std::collections::HashSet;
 use std::path::{Path, PathBuf};
 
 // Items that lived here before the plan / run / report split, at their old
 // paths.
 pub use super::figures::Figures;
-pub use super::plan::{Study, estimator_text, inline, params_text};
+pub use super::plan::{Stage, Study, estimator_text, inline, params_text};
 pub use super::reference::Reference;
 
 /// Options of [`run`].
@@ -61,41 +61,6 @@ pub struct RunOptions {
     pub stage: Stage,
 }
 
-/// Which part of a study a run does (the `voltrace study` flags; see
-/// `docs/CLUSTER.md` for the chain of jobs on a cluster).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum Stage {
-    /// Everything still missing (the reference, renders), then the report.
-    #[default]
-    All,
-    /// `--reference`: the reference in one piece, and a time ladder's
-    /// pilots ([`super::reference`]).
-    Reference,
-    /// `--reference --shard I/N`: task `index`'s part of the reference.
-    ReferencePart {
-        /// Task index, from 0.
-        index: u32,
-        /// Number of tasks.
-        count: u32,
-    },
-    /// `--reference --merge`: the reference's parts merged, and a time
-    /// ladder's pilots.
-    ReferenceMerge,
-    /// `--shard I/N`: task `index`'s renders
-    /// ([`super::plan::Study::share`]), their rows written to
-    /// `shards/rows-I-of-N.json` ([`super::shard`]); no report.
-    Rows {
-        /// Task index, from 0.
-        index: u32,
-        /// Number of tasks.
-        count: u32,
-    },
-    /// `--collect`: the report from every task's rows. Renders nothing
-    /// (except images whose cached render is gone, deterministically); an
-    /// error names the renders still missing and their tasks.
-    Collect,
-}
-
 /// What [`run`] did.
 #[derive(Clone, Debug)]
 pub struct StudyRun {
@@ -107,116 +72,6 @@ pub struct StudyRun {
     pub measured: usize,
     /// Rows found finished and skipped.
     pub skipped: usize,
-}
-
-/// The study-wide progress bar (samples over the whole study).
-pub(super) struct Bar {
-    bar: Option<indicatif::ProgressBar>,
-}
-
-impl Bar {
-    pub(super) fn new(quiet: bool) -> Self {
-        if quiet {
-            return Self { bar: None };
-        }
-        let bar = indicatif::ProgressBar::with_draw_target(
-            Some(0),
-            indicatif::ProgressDrawTarget::stderr(),
-        );
-        let style = indicatif::ProgressStyle::with_template(
-            "study [{elapsed_precise}] {wide_bar} {percent}% (ETA {eta}) {msg}",
-        )
-        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
-        bar.set_style(style);
-        Self { bar: Some(bar) }
-    }
-    pub(super) fn add(&self, n: u64) {
-        if let Some(b) = &self.bar {
-            b.inc_length(n);
-        }
-    }
-    pub(super) fn message(&self, m: String) {
-        if let Some(b) = &self.bar {
-            b.set_message(m);
-        }
-    }
-    pub(super) fn note(&self, m: &str) {
-        if let Some(b) = &self.bar {
-            b.println(m);
-        }
-    }
-    pub(super) fn done(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
-}
-
-impl Progress for Bar {
-    fn advance(&self, n: u64) {
-        if let Some(b) = &self.bar {
-            b.inc(n);
-        }
-    }
-}
-
-/// One render with its timings.
-pub(super) struct Measured {
-    pub(super) image: Image,
-    pub(super) row_counts: [u64; 8],
-    pub(super) wall_s: f64,
-    pub(super) cpu_s: f64,
-}
-
-pub(super) fn render_measured(scene: &Scene, bar: &Bar) -> Measured {
-    let c0 = machine::process_cpu_time_s();
-    let out = render::render(scene, bar);
-    let c1 = machine::process_cpu_time_s();
-    let m = &out.counters.media;
-    let sum = |f: &dyn Fn(usize) -> u64| (0..m.len()).map(f).sum::<u64>();
-    Measured {
-        row_counts: [
-            out.counters.paths,
-            out.counters.rays,
-            sum(&|i| m[i].density_lookups),
-            sum(&|i| m[i].tentative_collisions),
-            sum(&|i| m[i].null_collisions),
-            sum(&|i| m[i].real_collisions),
-            sum(&|i| m[i].majorant_violations),
-            out.nonfinite,
-        ],
-        image: out.image,
-        wall_s: out.render_time_s,
-        cpu_s: match (c0, c1) {
-            (Some(a), Some(b)) => b - a,
-            _ => f64::NAN,
-        },
-    }
-}
-
-pub(super) fn pixels_samples(scene: &Scene) -> u64 {
-    scene.settings.width as u64
-        * scene.settings.height as u64
-        * render::samples_per_pixel(scene) as u64
-}
-
-pub(super) fn cache_path(out: &Path, config: &str, point: usize, repeat: u32) -> PathBuf {
-    out.join("cache")
-        .join(config)
-        .join(format!("p{point}_r{repeat}.exr"))
-}
-
-pub(super) fn write_cache(path: &Path, image: &Image, seed: u64, spp: u32) -> Result<()> {
-    if let Some(p) = path.parent() {
-        std::fs::create_dir_all(p).map_err(io(p))?;
-    }
-    let meta = RenderMetadata {
-        seed,
-        spp,
-        version: env!("CARGO_PKG_VERSION").into(),
-        ..RenderMetadata::default()
-    };
-    output::write_exr(path, image, &meta)
 }
 
 fn keep(e: &Option<String>) -> String {
@@ -232,7 +87,7 @@ pub fn run(path: &Path, opts: &RunOptions) -> Result<StudyRun> {
     let stage = opts.stage;
     crate::render::with_threads(opts.threads, || match stage {
         Stage::Reference | Stage::ReferencePart { .. } | Stage::ReferenceMerge => {
-            shard::reference_stage(&study, &out, quiet, stage)
+            reference_stage(&study, &out, quiet, stage)
         }
         _ => run_in_pool(&study, &out, quiet, stage),
     })?
@@ -521,9 +376,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                 .iter()
                 .any(|x| x.config == c.name && x.point == p && x.point_mean_bias.is_none());
             if complete && missing && !matches!(stage, Stage::Rows { .. }) {
-                let imgs = point_images(
-                    study, &mut scene, out, &rows, &c.name, p, repeats, images, &bar,
-                )?;
+                let imgs = point_images(&mut scene, out, &rows, &c.name, p, repeats, images, &bar)?;
                 let refs: Vec<&Image> = imgs.iter().collect();
                 let s = metrics::repeat_stats(&refs, &reference.image).map_err(|message| {
                     Error::File {
@@ -598,97 +451,6 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     })
 }
 
-/// A configuration's pilot render: what a time ladder's points render
-/// (`pilots.json` in the output folder, by configuration name).
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Pilot {
-    /// Fingerprint of what the pilot depends on (scene, shared settings,
-    /// configuration, ladder, pilot spp).
-    key: String,
-    /// Measured wall-clock seconds per sample per pixel.
-    seconds_per_spp: f64,
-    /// Samples per pixel of each point, `round(time / seconds_per_spp)`, at
-    /// least 1.
-    spp: Vec<u32>,
-}
-
-/// The spp of each point of a time ladder for configuration `ci`: from
-/// `pilots.json` when it holds this configuration's pilot, else measured
-/// by a pilot render of `scene` (if `measure`) and stored there. Measured
-/// once, so that every task of a sharded study renders the same spp.
-pub(super) fn pilot_spps(
-    study: &Study,
-    out: &Path,
-    ci: usize,
-    scene: &mut Scene,
-    bar: &Bar,
-    measure: bool,
-) -> Result<Vec<u32>> {
-    let d = &study.desc;
-    let c = &d.configurations[ci];
-    let ladder = d.budget.ladder().1;
-    let key = desc::fingerprint(
-        &serde_json::json!({
-            "shared": study.shared_key(),
-            "estimators": c.estimators(),
-            "ladder": ladder,
-            "pilot_spp": d.budget.pilot_spp,
-        })
-        .to_string(),
-    );
-    let path = out.join("pilots.json");
-    let mut all: BTreeMap<String, Pilot> = match std::fs::read(&path) {
-        Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| Error::File {
-            file: path.clone(),
-            message: format!("cannot read the pilots of an earlier run ({e}); delete it"),
-        })?,
-        Err(_) => BTreeMap::new(),
-    };
-    if let Some(p) = all.get(&c.name)
-        && p.key == key
-        && p.spp.len() == ladder.len()
-    {
-        return Ok(p.spp.clone());
-    }
-    if !measure {
-        return Err(Error::File {
-            file: study.file.clone(),
-            message: format!(
-                "configurations[{ci}] ({}): the spp of a time ladder come from a pilot render \
-                 measured once for all tasks, and {} has none for it: run `voltrace study {} \
-                 --reference --merge` (or `--reference`) before the tasks",
-                c.name,
-                path.display(),
-                study.file.display()
-            ),
-        });
-    }
-    scene.settings.spp = d.budget.pilot_spp;
-    scene.settings.seed = d.budget.seed ^ 0x7069_6c6f_7400_0000;
-    bar.add(pixels_samples(scene));
-    bar.message(format!("{} pilot", c.name));
-    let m = render_measured(scene, bar);
-    let per_spp = (m.wall_s / d.budget.pilot_spp as f64).max(1e-9);
-    let spps: Vec<u32> = ladder
-        .iter()
-        .map(|t| (t / per_spp).round().clamp(1.0, u32::MAX as f64) as u32)
-        .collect();
-    all.insert(
-        c.name.clone(),
-        Pilot {
-            key,
-            seconds_per_spp: per_spp,
-            spp: spps.clone(),
-        },
-    );
-    let json = serde_json::to_vec_pretty(&all).map_err(|e| Error::File {
-        file: path.clone(),
-        message: e.to_string(),
-    })?;
-    output::write_atomic(&path, &json)?;
-    Ok(spps)
-}
-
 fn sort_rows(rows: &mut [Row], names: &[String]) {
     let idx = |c: &str| names.iter().position(|n| n == c).unwrap_or(usize::MAX);
     rows.sort_by(|a, b| {
@@ -700,7 +462,6 @@ fn sort_rows(rows: &mut [Row], names: &[String]) {
 /// rendered again (deterministically, with the row's spp and seed).
 #[allow(clippy::too_many_arguments)]
 fn point_images(
-    study: &Study,
     scene: &mut Scene,
     out: &Path,
     rows: &[Row],
@@ -710,7 +471,6 @@ fn point_images(
     mut images: Vec<Option<Image>>,
     bar: &Bar,
 ) -> Result<Vec<Image>> {
-    let _ = study;
     let mut v = Vec::with_capacity(repeats as usize);
     for r in 0..repeats {
         if let Some(im) = images[r as usize].take() {
@@ -744,4 +504,62 @@ fn point_images(
         v.push(m.image);
     }
     Ok(v)
+}
+
+/// The reference stages: `--reference` (in one piece), `--reference
+/// --shard I/N` (a part), `--reference --merge`. The first and the last
+/// also measure a time ladder's pilots.
+fn reference_stage(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<StudyRun> {
+    let bar = Bar::new(quiet);
+    let mut measured = 0;
+    let what = match stage {
+        Stage::ReferencePart { index, count } => {
+            match reference::render_part(study, out, index, count, &bar)? {
+                reference::PartDone::Wrote(p) => {
+                    measured = 1;
+                    format!("wrote the reference part {}", p.display())
+                }
+                reference::PartDone::Skipped(why) => {
+                    format!("reference part {index}/{count}: nothing to do ({why})")
+                }
+            }
+        }
+        Stage::ReferenceMerge => {
+            if reference::merge_parts(study, out)? {
+                measured = 1;
+                "merged the reference parts into cache/reference.exr".to_string()
+            } else {
+                "the reference needs no merge (a file, or merged already)".to_string()
+            }
+        }
+        _ => {
+            let r = reference::reference(study, out, &bar)?;
+            format!("the reference is {}", r.description)
+        }
+    };
+    let mut pilots = 0;
+    if !matches!(stage, Stage::ReferencePart { .. })
+        && study.desc.budget.ladder().0 == BudgetKind::Time
+    {
+        for (ci, c) in study.desc.configurations.iter().enumerate() {
+            let mut scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
+            pilot_spps(study, out, ci, &mut scene, &bar, true)?;
+            pilots += 1;
+        }
+    }
+    bar.done();
+    if !quiet {
+        let p = if pilots > 0 {
+            format!("; pilots of {pilots} configurations in pilots.json")
+        } else {
+            String::new()
+        };
+        eprintln!("study {}: {what}{p}", study.title());
+    }
+    Ok(StudyRun {
+        out: out.to_path_buf(),
+        rows: Vec::new(),
+        measured,
+        skipped: 0,
+    })
 }

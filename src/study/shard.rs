@@ -1,6 +1,6 @@
-//! A study spread over the tasks of a cluster job: the reference stage, the
-//! rows files that tasks write concurrently into one output folder, and the
-//! collect's check that nothing is missing.
+//! A study spread over the tasks of a cluster job: the rows files that tasks
+//! write concurrently into one output folder, and the collect's check that
+//! nothing is missing. (The stages themselves are run by [`super::run`].)
 //!
 //! The chain of jobs (`docs/CLUSTER.md` has the sbatch scripts):
 //!
@@ -26,9 +26,7 @@
 //! however the study was cut (`tests/study_shards.rs`).
 
 use super::plan::{RenderId, Study};
-use super::reference;
 use super::results::Row;
-use super::run::{Bar, Stage, StudyRun, pilot_spps};
 use crate::error::{Error, Result};
 use crate::output::write_atomic;
 use std::collections::{BTreeSet, HashSet};
@@ -173,67 +171,4 @@ pub(super) fn missing_error(study: &Study, out: &Path, missing: &[RenderId]) -> 
             }
         ),
     }
-}
-
-/// The reference stages: `--reference` (in one piece), `--reference
-/// --shard I/N` (a part), `--reference --merge`. The first and the last
-/// also measure a time ladder's pilots.
-pub(super) fn reference_stage(
-    study: &Study,
-    out: &Path,
-    quiet: bool,
-    stage: Stage,
-) -> Result<StudyRun> {
-    let bar = Bar::new(quiet);
-    let mut measured = 0;
-    let what = match stage {
-        Stage::ReferencePart { index, count } => {
-            match reference::render_part(study, out, index, count, &bar)? {
-                reference::PartDone::Wrote(p) => {
-                    measured = 1;
-                    format!("wrote the reference part {}", p.display())
-                }
-                reference::PartDone::Skipped(why) => {
-                    format!("reference part {index}/{count}: nothing to do ({why})")
-                }
-            }
-        }
-        Stage::ReferenceMerge => {
-            if reference::merge_parts(study, out)? {
-                measured = 1;
-                "merged the reference parts into cache/reference.exr".to_string()
-            } else {
-                "the reference needs no merge (a file, or merged already)".to_string()
-            }
-        }
-        _ => {
-            let r = reference::reference(study, out, &bar)?;
-            format!("the reference is {}", r.description)
-        }
-    };
-    let mut pilots = 0;
-    if !matches!(stage, Stage::ReferencePart { .. })
-        && study.desc.budget.ladder().0 == super::desc::BudgetKind::Time
-    {
-        for (ci, c) in study.desc.configurations.iter().enumerate() {
-            let mut scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
-            pilot_spps(study, out, ci, &mut scene, &bar, true)?;
-            pilots += 1;
-        }
-    }
-    bar.done();
-    if !quiet {
-        let p = if pilots > 0 {
-            format!("; pilots of {pilots} configurations in pilots.json")
-        } else {
-            String::new()
-        };
-        eprintln!("study {}: {what}{p}", study.title());
-    }
-    Ok(StudyRun {
-        out: out.to_path_buf(),
-        rows: Vec::new(),
-        measured,
-        skipped: 0,
-    })
 }

@@ -1,0 +1,107 @@
+//! A time ladder's pilots: per configuration, a pilot render measures the
+//! wall-clock time per sample per pixel, and each budget point then renders
+//! `round(time / time_per_spp)` spp (at least 1). The pilots are stored in
+//! `pilots.json` in the output folder and measured once (by a plain run or
+//! the reference stage of a sharded study), so that every task of a sharded
+//! study, and a rerun, renders the same spp.
+
+use super::desc;
+use super::measure::{Bar, pixels_samples, render_measured};
+use super::plan::Study;
+use crate::error::{Error, Result};
+use crate::output;
+use crate::scene::Scene;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::Path;
+
+/// A configuration's pilot render: what a time ladder's points render
+/// (`pilots.json` in the output folder, by configuration name).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Pilot {
+    /// Fingerprint of what the pilot depends on (scene, shared settings,
+    /// configuration, ladder, pilot spp).
+    key: String,
+    /// Measured wall-clock seconds per sample per pixel.
+    seconds_per_spp: f64,
+    /// Samples per pixel of each point, `round(time / seconds_per_spp)`, at
+    /// least 1.
+    spp: Vec<u32>,
+}
+
+/// The spp of each point of a time ladder for configuration `ci`: from
+/// `pilots.json` when it holds this configuration's pilot, else measured
+/// by a pilot render of `scene` (if `measure`) and stored there. Measured
+/// once, so that every task of a sharded study renders the same spp.
+pub(super) fn pilot_spps(
+    study: &Study,
+    out: &Path,
+    ci: usize,
+    scene: &mut Scene,
+    bar: &Bar,
+    measure: bool,
+) -> Result<Vec<u32>> {
+    let d = &study.desc;
+    let c = &d.configurations[ci];
+    let ladder = d.budget.ladder().1;
+    let key = desc::fingerprint(
+        &serde_json::json!({
+            "shared": study.shared_key(),
+            "estimators": c.estimators(),
+            "ladder": ladder,
+            "pilot_spp": d.budget.pilot_spp,
+        })
+        .to_string(),
+    );
+    let path = out.join("pilots.json");
+    let mut all: BTreeMap<String, Pilot> = match std::fs::read(&path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| Error::File {
+            file: path.clone(),
+            message: format!("cannot read the pilots of an earlier run ({e}); delete it"),
+        })?,
+        Err(_) => BTreeMap::new(),
+    };
+    if let Some(p) = all.get(&c.name)
+        && p.key == key
+        && p.spp.len() == ladder.len()
+    {
+        return Ok(p.spp.clone());
+    }
+    if !measure {
+        return Err(Error::File {
+            file: study.file.clone(),
+            message: format!(
+                "configurations[{ci}] ({}): the spp of a time ladder come from a pilot render \
+                 measured once for all tasks, and {} has none for it: run `voltrace study {} \
+                 --reference --merge` (or `--reference`) before the tasks",
+                c.name,
+                path.display(),
+                study.file.display()
+            ),
+        });
+    }
+    scene.settings.spp = d.budget.pilot_spp;
+    scene.settings.seed = d.budget.seed ^ 0x7069_6c6f_7400_0000;
+    bar.add(pixels_samples(scene));
+    bar.message(format!("{} pilot", c.name));
+    let m = render_measured(scene, bar);
+    let per_spp = (m.wall_s / d.budget.pilot_spp as f64).max(1e-9);
+    let spps: Vec<u32> = ladder
+        .iter()
+        .map(|t| (t / per_spp).round().clamp(1.0, u32::MAX as f64) as u32)
+        .collect();
+    all.insert(
+        c.name.clone(),
+        Pilot {
+            key,
+            seconds_per_spp: per_spp,
+            spp: spps.clone(),
+        },
+    );
+    let json = serde_json::to_vec_pretty(&all).map_err(|e| Error::File {
+        file: path.clone(),
+        message: e.to_string(),
+    })?;
+    output::write_atomic(&path, &json)?;
+    Ok(spps)
+}
