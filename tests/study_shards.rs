@@ -5,7 +5,9 @@
 //! `results.json`, `results.csv`, false-colour images and report as the
 //! single run, once the timing columns (the only values that may differ) are
 //! made equal. A collect with a task missing fails and names that task; a
-//! retried task does nothing; a plain rerun fills in what is missing.
+//! retried task does nothing; a plain rerun fills in what is missing. A time
+//! ladder's tasks render the spp of the pilots measured once, in the
+//! reference stage, and refuse to run without them.
 //!
 //! The study is `tests/cluster/study.toml` (12 renders of 16 x 16 pixels);
 //! everything is written under `CARGO_TARGET_TMPDIR`.
@@ -238,4 +240,37 @@ fn study_flags_choose_the_stage_and_shard_auto_reads_the_scheduler() {
         let e = s(o, env).expect_err(what);
         assert!(e.contains(what), "{e}");
     }
+}
+
+#[test]
+fn a_time_ladder_is_sharded_with_pilots_measured_once() {
+    let f = setup("time");
+    let text = std::fs::read_to_string(&f).unwrap();
+    let text = text.replace("spp = [2, 4, 8]", "time_s = [0.01, 0.02]\npilot_spp = 2");
+    assert!(text.contains("time_s"));
+    std::fs::write(&f, text).unwrap();
+    let out = f.parent().unwrap().join("out");
+    // The reference stage measures the pilots.
+    ok(&f, &out, Stage::Reference);
+    let pilots = json(&out.join("pilots.json"));
+    for index in [1, 0] {
+        ok(&f, &out, Stage::Rows { index, count: 2 });
+    }
+    let r = ok(&f, &out, Stage::Collect);
+    assert_eq!(r.rows.len(), 2 * 2 * 2);
+    for row in &r.rows {
+        let spp = &pilots[&row.config]["spp"][row.point];
+        assert_eq!(Some(row.spp as u64), spp.as_u64(), "{row:?}");
+    }
+    // Without the pilots a task refuses to guess, and says what to run.
+    std::fs::remove_file(out.join("pilots.json")).unwrap();
+    std::fs::remove_dir_all(out.join("shards")).unwrap();
+    std::fs::remove_file(out.join("results.json")).unwrap();
+    let e = stage(&f, &out, Stage::Rows { index: 0, count: 2 })
+        .expect_err("a time ladder without pilots")
+        .to_string();
+    assert!(
+        e.contains("pilots.json") && e.contains("--reference --merge"),
+        "{e}"
+    );
 }
