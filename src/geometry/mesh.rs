@@ -1,8 +1,7 @@
 //! Indexed triangle meshes.
 
-use std::collections::HashMap;
-
 use glam::Vec3;
+use rayon::slice::ParallelSliceMut;
 
 use super::transform::Transform;
 
@@ -144,21 +143,32 @@ impl Mesh {
             return Err(format!("mesh '{}' has no triangles", self.name));
         }
         self.validate()?;
+        // Weld by sorting (no hashing): each position's weld id is the
+        // smallest index of a position with the same key, so ids keep the
+        // order of first appearance.
         let key = |p: Vec3| {
             let z = |x: f32| if x == 0.0 { 0u32 } else { x.to_bits() };
-            (z(p.x), z(p.y), z(p.z))
+            [z(p.x), z(p.y), z(p.z)]
         };
-        let mut weld: HashMap<(u32, u32, u32), u32> = HashMap::new();
-        let ids: Vec<u32> = self
+        let mut order: Vec<([u32; 3], u32)> = self
             .positions
             .iter()
-            .map(|&p| {
-                let next = weld.len() as u32;
-                *weld.entry(key(p)).or_insert(next)
-            })
+            .enumerate()
+            .map(|(i, &p)| (key(p), i as u32))
             .collect();
-        // (lo, hi) -> (uses lo->hi, uses hi->lo)
-        let mut edges: HashMap<(u32, u32), (u32, u32)> = HashMap::new();
+        order.par_sort_unstable();
+        let mut ids = vec![0u32; self.positions.len()];
+        for group in order.chunk_by(|a, b| a.0 == b.0) {
+            // Sorted by index within a group: the first is the smallest.
+            let first = group[0].1;
+            for &(_, i) in group {
+                ids[i as usize] = first;
+            }
+        }
+        drop(order);
+        // Every directed edge as (lo, hi, forward = lo -> hi), sorted, so the
+        // uses of one undirected edge are adjacent.
+        let mut edges: Vec<(u32, u32, bool)> = Vec::with_capacity(3 * self.indices.len());
         let mut degenerate = 0usize;
         for tri in &self.indices {
             let v = tri.map(|i| ids[i as usize]);
@@ -168,23 +178,18 @@ impl Mesh {
             }
             for k in 0..3 {
                 let (a, b) = (v[k], v[(k + 1) % 3]);
-                let e = edges.entry((a.min(b), a.max(b))).or_insert((0, 0));
-                if a < b {
-                    e.0 += 1;
-                } else {
-                    e.1 += 1;
-                }
+                edges.push((a.min(b), a.max(b), a < b));
             }
         }
+        edges.par_sort_unstable();
         let mut boundary = 0usize;
         let mut non_manifold = 0usize;
         let mut misoriented = 0usize;
         let mut example: Option<((u32, u32), String)> = None;
-        // Sorted for a deterministic example.
-        let mut sorted: Vec<_> = edges.into_iter().collect();
-        sorted.sort_unstable();
-        for (e, (fwd, bwd)) in sorted {
-            let what = match fwd + bwd {
+        // In sorted order: a deterministic example.
+        for uses in edges.chunk_by(|a, b| (a.0, a.1) == (b.0, b.1)) {
+            let fwd = uses.iter().filter(|e| e.2).count();
+            let what = match uses.len() {
                 1 => {
                     boundary += 1;
                     "boundary (used by one triangle)"
@@ -200,16 +205,14 @@ impl Mesh {
                 }
             };
             if example.is_none() {
-                example = Some((e, what.to_string()));
+                example = Some(((uses[0].0, uses[0].1), what.to_string()));
             }
         }
         if boundary + non_manifold + misoriented + degenerate == 0 {
             return Ok(());
         }
-        let first = |welded: u32| {
-            let i = ids.iter().position(|&w| w == welded).unwrap_or(0);
-            self.positions[i]
-        };
+        // A weld id is the index of the first position with that key.
+        let first = |welded: u32| self.positions[welded as usize];
         let example = match example {
             Some(((a, b), what)) => format!(
                 "; e.g. the edge {:?} - {:?} is {what}",
