@@ -41,7 +41,7 @@
 use std::time::Duration;
 
 // `UVec2` must be in scope for the `obvhs::traverse!` expansion.
-use glam::{UVec2, Vec3, Vec3A, Vec3Swizzles};
+use glam::{DVec3, UVec2, Vec3, Vec3A, Vec3Swizzles};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
@@ -72,6 +72,8 @@ pub struct Accel {
     bvh: CwBvh,
     /// Triangles in BVH leaf order.
     tris: Vec<[Vec3A; 3]>,
+    /// The f64 plane of each triangle of `tris`, same order.
+    planes: Vec<TrianglePlane>,
     /// Original index of each triangle in `tris`.
     prims: Vec<u32>,
     /// Number of triangles given (including degenerate ones).
@@ -130,26 +132,52 @@ fn gamma64(n: u32) -> f64 {
 /// one rounding.
 #[inline]
 pub fn plane_crossing(tri: [Vec3; 3], o: Vec3, d: Vec3) -> Option<(f64, f64)> {
-    let v0 = tri[0].as_dvec3();
-    let e1 = tri[1].as_dvec3() - v0;
-    let e2 = tri[2].as_dvec3() - v0;
-    let n = e1.cross(e2);
-    let big_n = (e1.yzx() * e2.zxy()).abs() + (e1.zxy() * e2.yzx()).abs();
-    let w = v0 - o.as_dvec3();
-    let d = d.as_dvec3();
-    let num = n.dot(w);
-    let den = n.dot(d);
-    let den_err = gamma64(7) * big_n.dot(d.abs());
-    // (NaN, from a NaN direction, fails too.)
-    if den.is_nan() || den.abs() <= den_err {
-        return None;
+    TrianglePlane::new(tri).crossing(tri[0], o, d)
+}
+
+/// The f64 plane of a triangle as [`plane_crossing`] uses it: the normal
+/// `n = (v1 - v0) x (v2 - v0)` and the bound `N` on the rounding of each of
+/// its components, computed once per triangle when the accelerator is built
+/// (in BVH leaf order, 48 bytes per triangle), so that a ray test computes
+/// only the two dot products and the quotient.
+#[derive(Clone, Copy, Debug)]
+struct TrianglePlane {
+    n: DVec3,
+    big_n: DVec3,
+}
+
+impl TrianglePlane {
+    #[inline]
+    fn new(tri: [Vec3; 3]) -> Self {
+        let v0 = tri[0].as_dvec3();
+        let e1 = tri[1].as_dvec3() - v0;
+        let e2 = tri[2].as_dvec3() - v0;
+        Self {
+            n: e1.cross(e2),
+            big_n: (e1.yzx() * e2.zxy()).abs() + (e1.zxy() * e2.yzx()).abs(),
+        }
     }
-    let t = num / den;
-    let num_err = gamma64(8) * big_n.dot(w.abs());
-    // The bound is itself rounded: a relative 2^-40 covers that.
-    let err = ((num_err + t.abs() * den_err) / (den.abs() - den_err) + gamma64(1) * t.abs())
-        * (1.0 + 2f64.powi(-40));
-    Some((t, err))
+
+    /// [`plane_crossing`] of this plane, whose triangle's first vertex is `v0`.
+    #[inline]
+    fn crossing(&self, v0: Vec3, o: Vec3, d: Vec3) -> Option<(f64, f64)> {
+        let (n, big_n) = (self.n, self.big_n);
+        let w = v0.as_dvec3() - o.as_dvec3();
+        let d = d.as_dvec3();
+        let num = n.dot(w);
+        let den = n.dot(d);
+        let den_err = gamma64(7) * big_n.dot(d.abs());
+        // (NaN, from a NaN direction, fails too.)
+        if den.is_nan() || den.abs() <= den_err {
+            return None;
+        }
+        let t = num / den;
+        let num_err = gamma64(8) * big_n.dot(w.abs());
+        // The bound is itself rounded: a relative 2^-40 covers that.
+        let err = ((num_err + t.abs() * den_err) / (den.abs() - den_err) + gamma64(1) * t.abs())
+            * (1.0 + 2f64.powi(-40));
+        Some((t, err))
+    }
 }
 
 impl Shear {
@@ -190,8 +218,14 @@ impl Shear {
     /// starting off a surface by any distance the f32 coordinates can
     /// represent finds it, and a ray whose origin was moved off the surface
     /// by [`super::offset_ray_origin`] cannot find it again behind itself.
-    #[inline]
-    fn intersect(&self, tri: &[Vec3A; 3], t_min: f32, t_max: f32) -> Option<(f32, f32, f32)> {
+    #[inline(always)]
+    fn intersect(
+        &self,
+        tri: &[Vec3A; 3],
+        plane: impl FnOnce() -> TrianglePlane,
+        t_min: f32,
+        t_max: f32,
+    ) -> Option<(f32, f32, f32)> {
         let a = tri[0] - self.o;
         let b = tri[1] - self.o;
         let c = tri[2] - self.o;
@@ -215,11 +249,7 @@ impl Shear {
         if det == 0.0 {
             return None;
         }
-        let (t, err) = plane_crossing(
-            [tri[0].into(), tri[1].into(), tri[2].into()],
-            self.o.into(),
-            self.d.into(),
-        )?;
+        let (t, err) = plane().crossing(tri[0].into(), self.o.into(), self.d.into())?;
         if t.is_nan() || t <= err {
             return None;
         }
@@ -333,6 +363,7 @@ impl Accel {
             return Self {
                 bvh: CwBvh::default(),
                 tris: Vec::new(),
+                planes: Vec::new(),
                 prims: Vec::new(),
                 len: triangles.len(),
             };
@@ -342,13 +373,17 @@ impl Accel {
             BvhBuildParams::medium_build(),
             &mut Duration::default(),
         );
-        let tris = bvh
+        let tris: Vec<[Vec3A; 3]> = bvh
             .primitive_indices
             .iter()
             .map(|&i| {
                 let t = &kept[i as usize];
                 [t.v0, t.v1, t.v2]
             })
+            .collect();
+        let planes = tris
+            .iter()
+            .map(|t| TrianglePlane::new(t.map(Vec3::from)))
             .collect();
         let prims = bvh
             .primitive_indices
@@ -358,6 +393,7 @@ impl Accel {
         Self {
             bvh,
             tris,
+            planes,
             prims,
             len: triangles.len(),
         }
@@ -392,7 +428,7 @@ impl Accel {
             nray.node_hits(node, t_min, best_t, state.oct_inv4),
             {
                 let id = state.primitive_id as usize;
-                if let Some((t, b1, b2)) = shear.intersect(&self.tris[id], t_min, best_t) {
+                if let Some((t, b1, b2)) = shear.intersect(&self.tris[id], || self.planes[id], t_min, best_t) {
                     best_t = t;
                     best = Some(Hit {
                         t,
@@ -424,7 +460,9 @@ impl Accel {
                 nray.node_hits(node, t_min, t_max, state.oct_inv4),
                 {
                     let id = state.primitive_id as usize;
-                    if shear.intersect(&self.tris[id], t_min, t_max).is_some() {
+                    if shear
+                        .intersect(&self.tris[id], || self.planes[id], t_min, t_max)
+                        .is_some() {
                         found = true;
                         // A plain `break` would only leave the macro's inner loop.
                         break 'search;
@@ -449,7 +487,8 @@ impl Accel {
         for (i, t) in triangles.iter().enumerate() {
             let tri = [t[0].into(), t[1].into(), t[2].into()];
             let limit = best.map_or(t_max, |b| b.t);
-            if let Some((t, b1, b2)) = shear.intersect(&tri, t_min, limit) {
+            let plane = || TrianglePlane::new(*t);
+            if let Some((t, b1, b2)) = shear.intersect(&tri, plane, t_min, limit) {
                 best = Some(Hit {
                     t,
                     prim: i as u32,
