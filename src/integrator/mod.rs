@@ -2,6 +2,7 @@
 //! surfaces-only form) and the deterministic ray marcher (`raymarch`), plus
 //! the settings that choose between them and their estimators.
 
+pub mod flight;
 pub mod raymarch;
 pub mod raymarch_error;
 pub mod transport;

@@ -107,8 +107,9 @@
 //! the render summary.
 
 use super::Counters;
+use super::flight::hit_and_free_flight;
 use super::transport::{direct_light, emission_weight};
-use crate::estimator::{self, FreeFlight, PathChannels};
+use crate::estimator::{FreeFlight, PathChannels};
 use crate::math::{Ray, Rgb, max_component};
 use crate::medium::Medium;
 use crate::sampling::Sampler;
@@ -256,22 +257,27 @@ pub fn radiance_observed(
 
     loop {
         counters.rays += 1;
-        let hit = scene.geometry.intersect(&ray, 0.0, f32::INFINITY);
-        let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+        let mut hit = None;
+        if medium.is_none() {
+            hit = scene.geometry.intersect(&ray, 0.0, f32::INFINITY);
+        }
 
         if let Some(mid) = medium {
             let m = &scene.media[mid as usize];
             let channels = path_channels(m, &mut hero, path.beta, sampler);
-            match estimator::sample_free_flight(
+            // The surface and the free flight together: in homogeneous media
+            // the ray query stops at the collision distance (flight.rs).
+            let flight;
+            (hit, flight) = hit_and_free_flight(
+                scene,
                 settings.free_flight,
                 m,
                 &ray,
-                0.0,
-                t_hit,
                 channels,
                 sampler,
                 &mut counters.media[mid as usize],
-            ) {
+            );
+            match flight {
                 FreeFlight::Collision {
                     t,
                     weight,
