@@ -75,7 +75,9 @@ pub struct SurfaceHit {
 
 /// All meshes of a scene, flattened into one triangle list (the triangles of
 /// one mesh are contiguous, meshes in the given order) with one BVH over it.
-#[derive(Debug)]
+///
+/// Its `Debug` form is a digest, not the triangles (see
+/// [`Geometry::content_hash`]).
 pub struct Geometry {
     tris: Vec<[Vec3; 3]>,
     /// Unit geometric normal per triangle (zero for degenerate triangles).
@@ -90,7 +92,63 @@ pub struct Geometry {
     accel: Accel,
 }
 
+/// The counts, the mesh names and [`Geometry::content_hash`]: two geometries
+/// print alike only if every triangle, normal and mesh assignment is bitwise
+/// the same. (Printing each of a million triangles' coordinates took longer
+/// than loading them; the render identity hashes this form.)
+impl std::fmt::Debug for Geometry {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Geometry")
+            .field("triangles", &self.tris.len())
+            .field("meshes", &self.names)
+            .field("mesh_start", &self.mesh_start)
+            .field("content_blake3", &self.content_hash().to_hex().as_str())
+            .field("accel", &self.accel)
+            .finish()
+    }
+}
+
 impl Geometry {
+    /// BLAKE3 of the bit patterns of everything that defines the geometry:
+    /// each triangle's vertices, its unit normal, its vertex normals (or
+    /// their absence) and its mesh, then the mesh names. Equal hashes mean
+    /// bitwise equal data (`-0.0` and `0.0` differ; so do NaN payloads).
+    pub fn content_hash(&self) -> blake3::Hash {
+        let mut h = blake3::Hasher::new();
+        let mut buf: Vec<u8> = Vec::with_capacity(1 << 16);
+        let mut put = |h: &mut blake3::Hasher, buf: &mut Vec<u8>, v: Vec3| {
+            for x in v.to_array() {
+                buf.extend_from_slice(&x.to_bits().to_le_bytes());
+            }
+            if buf.len() >= (1 << 16) - 64 {
+                h.update(buf);
+                buf.clear();
+            }
+        };
+        for i in 0..self.tris.len() {
+            for v in self.tris[i] {
+                put(&mut h, &mut buf, v);
+            }
+            put(&mut h, &mut buf, self.ng[i]);
+            match self.vertex_normals[i] {
+                Some(ns) => {
+                    buf.push(1);
+                    for n in ns {
+                        put(&mut h, &mut buf, n);
+                    }
+                }
+                None => buf.push(0),
+            }
+            buf.extend_from_slice(&self.mesh_of[i].to_le_bytes());
+        }
+        h.update(&buf);
+        for name in &self.names {
+            h.update(&(name.len() as u64).to_le_bytes());
+            h.update(name.as_bytes());
+        }
+        h.finalize()
+    }
+
     /// Flattens `meshes` and builds the BVH. Fails (naming the mesh) if a mesh
     /// is invalid ([`Mesh::validate`]) or the scene has 2^32 or more
     /// triangles. An empty list is allowed: nothing is ever hit.
@@ -421,6 +479,33 @@ mod tests {
             .unwrap();
         assert_eq!(h.ng, Vec3::Z);
         assert_eq!(h.ns, Vec3::Z);
+    }
+
+    #[test]
+    fn content_hash_sees_every_bit_and_debug_is_short() {
+        let b = box_mesh(Vec3::ZERO, Vec3::ONE);
+        let hash = |m: &Mesh| Geometry::new(std::slice::from_ref(m)).unwrap().content_hash();
+        let h0 = hash(&b);
+        assert_eq!(h0, hash(&b.clone()));
+        // One ulp of one coordinate, and -0.0 against 0.0.
+        let mut ulp = b.clone();
+        ulp.positions[3].x = f32::from_bits(ulp.positions[3].x.to_bits() + 1);
+        assert_ne!(h0, hash(&ulp));
+        let mut neg = b.clone();
+        let i = neg.positions.iter().position(|p| p.x == 0.0).unwrap();
+        neg.positions[i].x = -0.0;
+        assert_ne!(h0, hash(&neg));
+        // Vertex normals present or not, and the mesh's name.
+        let mut with_normals = b.clone();
+        with_normals.normals = Some(vec![Vec3::Z; b.positions.len()]);
+        assert_ne!(h0, hash(&with_normals));
+        let mut renamed = b.clone();
+        renamed.name.push('x');
+        assert_ne!(h0, hash(&renamed));
+        // Debug is a summary, not every triangle.
+        let big = uv_sphere(Vec3::ZERO, 1.0, 64, 128);
+        let text = format!("{:?}", Geometry::new(&[big]).unwrap());
+        assert!(text.len() < 400 && text.contains("content_blake3"), "{text}");
     }
 
     #[test]
