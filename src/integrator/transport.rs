@@ -24,20 +24,88 @@ pub enum ShadowEnd {
     Surface(u32),
 }
 
+/// The medium segments of a shadow walk ([`walk_segments`]): the
+/// transmittance of each, and what to do with the running product before the
+/// walk casts a further ray past a null interface. A closure
+/// `segment(m, ray, t_end, counters)` is one (with no roulette).
+pub trait ShadowSegments {
+    /// The transmittance of the segment `[0, t_end]` of `ray` in medium `m`.
+    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, counters: &mut Counters) -> Rgb;
+
+    /// The transmittance to go on with, given the product `tr` so far, just
+    /// before the walk traverses the scene again past a null interface: `tr`
+    /// itself, or an unbiased Russian roulette on it ([`shadow_roulette`]),
+    /// whose zero ends the walk without that traversal.
+    #[inline]
+    fn before_crossing(&mut self, tr: Rgb) -> Rgb {
+        tr
+    }
+}
+
+impl<F: FnMut(u32, &Ray, f32, &mut Counters) -> Rgb> ShadowSegments for F {
+    #[inline]
+    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, counters: &mut Counters) -> Rgb {
+        self(m, ray, t_end, counters)
+    }
+}
+
+/// Below this running transmittance (its largest channel), a Monte Carlo
+/// shadow ray plays Russian roulette before each further traversal
+/// ([`shadow_roulette`]).
+pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
+
+/// Unbiased Russian roulette on a shadow ray's running transmittance `tr`
+/// with the uniform number `u`: if `m = max(tr) < SHADOW_ROULETTE_BELOW`, the
+/// walk survives with probability `q = m / SHADOW_ROULETTE_BELOW` and goes
+/// on with `tr / q` (largest channel `SHADOW_ROULETTE_BELOW`), else it ends
+/// with zero; `E[result] = q tr / q = tr`. Above the threshold `tr` is
+/// returned and `u` is not needed (the caller draws it only below).
+///
+/// In a thick medium the segment to the boundary has `tr = e^{-50 d}`,
+/// typically far below 1e-3, and the traversal from the boundary to the
+/// light would be made for nothing in almost every case (docs/BENCHMARKS.md,
+/// lever 1); this is the transmittance roulette of Szirmay-Kalos et al. and
+/// pbrt's `Tr` Russian roulette, with the threshold on the running product.
+#[inline]
+pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
+    let m = max_component(tr);
+    if !(m < SHADOW_ROULETTE_BELOW) || m <= 0.0 {
+        return tr;
+    }
+    let q = m / SHADOW_ROULETTE_BELOW;
+    if u < q { tr / q } else { Rgb::ZERO }
+}
+
 /// Walks from `origin` along unit `d` to `end`, starting in medium `medium`,
 /// crossing null interfaces (switching medium at each) and stopping at any
 /// other surface (which gives zero). `segment(m, ray, t_end, counters)` gives
 /// the transmittance of each medium segment `[0, t_end]` of `ray` in medium
-/// `m`; the product is returned. Shared by the Monte Carlo shadow rays and
-/// the ray marcher's deterministic ones.
+/// `m`; the product is returned. Shared by the Monte Carlo shadow rays
+/// (through [`walk_segments`], with a roulette) and the ray marcher's
+/// deterministic ones.
 pub fn walk_transmittance(
+    scene: &Scene,
+    origin: Vec3,
+    d: Vec3,
+    end: ShadowEnd,
+    medium: Option<u32>,
+    counters: &mut Counters,
+    segment: impl FnMut(u32, &Ray, f32, &mut Counters) -> Rgb,
+) -> Rgb {
+    walk_segments(scene, origin, d, end, medium, counters, segment)
+}
+
+/// [`walk_transmittance`] with the segments given by a [`ShadowSegments`],
+/// which may also play a roulette before each traversal past a null
+/// interface.
+pub fn walk_segments(
     scene: &Scene,
     origin: Vec3,
     d: Vec3,
     end: ShadowEnd,
     mut medium: Option<u32>,
     counters: &mut Counters,
-    mut segment: impl FnMut(u32, &Ray, f32, &mut Counters) -> Rgb,
+    mut segments: impl ShadowSegments,
 ) -> Rgb {
     let target = match end {
         ShadowEnd::Distance(dist) => dist.is_finite().then(|| origin + d * dist),
@@ -66,11 +134,17 @@ pub fn walk_transmittance(
                 None => return tr,
             },
         };
+        if i > 0 {
+            tr = segments.before_crossing(tr);
+            if max_component(tr) <= 0.0 {
+                return Rgb::ZERO;
+            }
+        }
         counters.rays += 1;
         let hit = scene.geometry.intersect(&ray, 0.0, remaining);
         let seg_end = hit.as_ref().map_or(remaining, |h| h.t);
         if let Some(m) = medium {
-            tr *= segment(m, &ray, seg_end, counters);
+            tr *= segments.segment(m, &ray, seg_end, counters);
             if max_component(tr) <= 0.0 {
                 return Rgb::ZERO;
             }
@@ -91,7 +165,10 @@ pub fn walk_transmittance(
 /// `medium`, through media and null interfaces (see
 /// [`walk_transmittance`]). Each medium segment is estimated with
 /// `estimator` (homogeneous media always use the closed form); with
-/// `use_media = false` media are ignored (the `path` integrator).
+/// `use_media = false` media are ignored (the `path` integrator). Before each
+/// traversal past a null interface the running product plays
+/// [`shadow_roulette`] (unbiased), so a ray already nearly extinguished by a
+/// medium rarely traverses the scene again.
 #[allow(clippy::too_many_arguments)]
 pub fn shadow_transmittance(
     scene: &Scene,
@@ -104,29 +181,55 @@ pub fn shadow_transmittance(
     sampler: &mut Sampler,
     counters: &mut Counters,
 ) -> Rgb {
-    walk_transmittance(
+    walk_segments(
         scene,
         origin,
         d,
         end,
         medium,
         counters,
-        |m, ray, t_end, counters| {
-            if !use_media {
-                return Rgb::ONE;
-            }
-            let m = m as usize;
-            estimator::transmittance(
-                estimator,
-                &scene.media[m],
-                ray,
-                0.0,
-                t_end,
-                sampler,
-                &mut counters.media[m],
-            )
+        MonteCarloSegments {
+            scene,
+            estimator,
+            use_media,
+            sampler,
         },
     )
+}
+
+/// The segments of a Monte Carlo shadow ray ([`shadow_transmittance`]).
+struct MonteCarloSegments<'a> {
+    scene: &'a Scene,
+    estimator: TransmittanceEstimator,
+    use_media: bool,
+    sampler: &'a mut Sampler,
+}
+
+impl ShadowSegments for MonteCarloSegments<'_> {
+    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, counters: &mut Counters) -> Rgb {
+        if !self.use_media {
+            return Rgb::ONE;
+        }
+        let m = m as usize;
+        estimator::transmittance(
+            self.estimator,
+            &self.scene.media[m],
+            ray,
+            0.0,
+            t_end,
+            self.sampler,
+            &mut counters.media[m],
+        )
+    }
+
+    #[inline]
+    fn before_crossing(&mut self, tr: Rgb) -> Rgb {
+        if max_component(tr) < SHADOW_ROULETTE_BELOW {
+            shadow_roulette(tr, self.sampler.next_f32())
+        } else {
+            tr
+        }
+    }
 }
 
 /// One next-event estimate from a scattering vertex at `p`.
