@@ -116,7 +116,7 @@ impl Geometry {
     pub fn content_hash(&self) -> blake3::Hash {
         let mut h = blake3::Hasher::new();
         let mut buf: Vec<u8> = Vec::with_capacity(1 << 16);
-        let mut put = |h: &mut blake3::Hasher, buf: &mut Vec<u8>, v: Vec3| {
+        let put = |h: &mut blake3::Hasher, buf: &mut Vec<u8>, v: Vec3| {
             for x in v.to_array() {
                 buf.extend_from_slice(&x.to_bits().to_le_bytes());
             }
