@@ -126,11 +126,11 @@ def short(name):
 
 def run_callgrind(scene, res, spp):
     out = OUT / f"{scene}.callgrind"
-    # Collect only inside voltrace::render::render (with one thread the tiles
+    # Collect only inside voltrace::render::pass::run (the pass loop; with one thread the tiles
     # run nested in it on the same rayon worker): no loading, BVH build or
     # image writing in the counts.
     cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}",
-           "--toggle-collect=voltrace::render::render*",
+           "--toggle-collect=voltrace::render::pass::run",
            str(BIN), "render", str(ROOT / "scenes" / "peer" / f"peer-{scene}.toml"),
            "--spp", str(spp), "--resolution", f"{res},{res}", "--threads", "1",
            "--out", str(OUT / f"{scene}-cg.exr")]
@@ -156,7 +156,7 @@ def run_callgrind(scene, res, spp):
     alld = dict(zip(list(every), (short(n) for n in demangle(list(every)))))
     shadow_cast = sum(c for (a, b), c in callcost.items()
                       if re.search(r"transport::", alld.get(a, a)) and re.search(r"accel::Accel::", alld.get(b, b)))
-    # Everything below voltrace::render::render is the render; the rest is
+    # Everything below voltrace::render::pass::run is the render; the rest is
     # loading, BVH build and writing the image.
     render_total = total
     rays = re.search(r"([0-9.]+) rays/path", p.stderr + p.stdout)
@@ -212,7 +212,7 @@ def main():
             pf[s] = run_perf(s, args.perf_res, n)
     scenes = list(cg)
     cats = [c for c, _ in CATEGORIES if c not in ("RNG", "BSDF")] + ["other"]
-    print("Instructions (callgrind, one thread, collected inside voltrace::render::render only): "
+    print("Instructions (callgrind, one thread, collected inside voltrace::render::pass::run only): "
           "share of the render, and instructions per scattering event (events = calls of "
           "Light::sample: one next-event estimate per event). RNG and BSDF code is inlined into "
           "its callers and counted there.\n")
