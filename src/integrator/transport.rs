@@ -64,8 +64,10 @@ pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 /// In a thick medium the segment to the boundary has `tr = e^{-50 d}`,
 /// typically far below 1e-3, and the traversal from the boundary to the
 /// light would be made for nothing in almost every case (docs/BENCHMARKS.md,
-/// lever 1); this is the transmittance roulette of Szirmay-Kalos et al. and
-/// pbrt's `Tr` Russian roulette, with the threshold on the running product.
+/// lever 1). Russian roulette is Arvo and Kirk's (1990, "Particle Transport
+/// and Image Synthesis"), here on the running transmittance, with a survival
+/// probability in proportion to it, so that survivors all carry the
+/// threshold.
 #[inline]
 pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
     let m = max_component(tr);
