@@ -60,7 +60,11 @@ fn truth() -> f64 {
 
 /// Mean and standard error of `n` estimates of the shadow transmittance, and
 /// the rays cast per estimate.
-fn estimate(scene: &Scene, n: usize, mut one: impl FnMut(&mut Sampler, &mut Counters) -> Rgb) -> (f64, f64, f64) {
+fn estimate(
+    scene: &Scene,
+    n: usize,
+    mut one: impl FnMut(&mut Sampler, &mut Counters) -> Rgb,
+) -> (f64, f64, f64) {
     let mut sampler = Sampler::from_seed(7);
     let mut counters = Counters::new(scene.media.len());
     let (mut sum, mut sum2) = (0.0f64, 0.0f64);
@@ -73,7 +77,11 @@ fn estimate(scene: &Scene, n: usize, mut one: impl FnMut(&mut Sampler, &mut Coun
     }
     let mean = sum / n as f64;
     let var = (sum2 / n as f64 - mean * mean).max(0.0) * n as f64 / (n - 1) as f64;
-    (mean, (var / n as f64).sqrt(), counters.rays as f64 / n as f64)
+    (
+        mean,
+        (var / n as f64).sqrt(),
+        counters.rays as f64 / n as f64,
+    )
 }
 
 fn scene() -> Scene {
@@ -112,7 +120,11 @@ fn roulette_is_unbiased_and_saves_traversals() {
     // here; the bound is 6 of them).
     let s_a = (-3.2f64).exp() / SHADOW_ROULETTE_BELOW as f64;
     let expect = 1.0 + s_a * (2.0 + (-1.0f64).exp());
-    assert!((r.2 - expect).abs() < 0.02, "{} rays per estimate, expected {expect}", r.2);
+    assert!(
+        (r.2 - expect).abs() < 0.02,
+        "{} rays per estimate, expected {expect}",
+        r.2
+    );
 }
 
 /// A roulette that forgets to divide by the survival probability.
@@ -128,7 +140,11 @@ impl ShadowSegments for Forgetful<'_> {
             _ => unreachable!(),
         };
         let _ = ray;
-        Rgb::new((-s.x * t_end).exp(), (-s.y * t_end).exp(), (-s.z * t_end).exp())
+        Rgb::new(
+            (-s.x * t_end).exp(),
+            (-s.y * t_end).exp(),
+            (-s.z * t_end).exp(),
+        )
     }
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         let q = tr.x / SHADOW_ROULETTE_BELOW;
@@ -152,17 +168,31 @@ fn the_check_rejects_a_biased_roulette() {
             ShadowEnd::Distance(DIST),
             Some(a),
             c,
-            Forgetful { scene: &scene, sampler: s },
+            Forgetful {
+                scene: &scene,
+                sampler: s,
+            },
         )
     });
-    assert!(!agrees(r), "a biased roulette passed: {} +- {} against {}", r.0, r.1, truth());
+    assert!(
+        !agrees(r),
+        "a biased roulette passed: {} +- {} against {}",
+        r.0,
+        r.1,
+        truth()
+    );
 }
 
 #[test]
 fn roulette_expectation_is_exact() {
     // E over u of shadow_roulette(tr, u) is tr: midpoint quadrature in u.
     let n = 1 << 16;
-    for tr in [Rgb::new(0.04, 0.01, 0.0), Rgb::splat(1e-6), Rgb::splat(0.3), Rgb::ZERO] {
+    for tr in [
+        Rgb::new(0.04, 0.01, 0.0),
+        Rgb::splat(1e-6),
+        Rgb::splat(0.3),
+        Rgb::ZERO,
+    ] {
         let mut sum = [0.0f64; 3];
         for i in 0..n {
             let r = shadow_roulette(tr, (i as f32 + 0.5) / n as f32);

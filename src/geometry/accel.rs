@@ -428,7 +428,9 @@ impl Accel {
             nray.node_hits(node, t_min, best_t, state.oct_inv4),
             {
                 let id = state.primitive_id as usize;
-                if let Some((t, b1, b2)) = shear.intersect(&self.tris[id], || self.planes[id], t_min, best_t) {
+                if let Some((t, b1, b2)) =
+                    shear.intersect(&self.tris[id], || self.planes[id], t_min, best_t)
+                {
                     best_t = t;
                     best = Some(Hit {
                         t,
@@ -462,7 +464,8 @@ impl Accel {
                     let id = state.primitive_id as usize;
                     if shear
                         .intersect(&self.tris[id], || self.planes[id], t_min, t_max)
-                        .is_some() {
+                        .is_some()
+                    {
                         found = true;
                         // A plain `break` would only leave the macro's inner loop.
                         break 'search;

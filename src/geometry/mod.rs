@@ -484,7 +484,11 @@ mod tests {
     #[test]
     fn content_hash_sees_every_bit_and_debug_is_short() {
         let b = box_mesh(Vec3::ZERO, Vec3::ONE);
-        let hash = |m: &Mesh| Geometry::new(std::slice::from_ref(m)).unwrap().content_hash();
+        let hash = |m: &Mesh| {
+            Geometry::new(std::slice::from_ref(m))
+                .unwrap()
+                .content_hash()
+        };
         let h0 = hash(&b);
         assert_eq!(h0, hash(&b.clone()));
         // One ulp of one coordinate, and -0.0 against 0.0.
@@ -505,7 +509,10 @@ mod tests {
         // Debug is a summary, not every triangle.
         let big = uv_sphere(Vec3::ZERO, 1.0, 64, 128);
         let text = format!("{:?}", Geometry::new(&[big]).unwrap());
-        assert!(text.len() < 400 && text.contains("content_blake3"), "{text}");
+        assert!(
+            text.len() < 400 && text.contains("content_blake3"),
+            "{text}"
+        );
     }
 
     #[test]

@@ -16,7 +16,9 @@
 //! Heterogeneous media query the whole ray first (their trackers need the
 //! segment's end).
 
-use crate::estimator::{self, FreeFlight, FreeFlightEstimator, MediumStats, PathChannels, closed_form};
+use crate::estimator::{
+    self, FreeFlight, FreeFlightEstimator, MediumStats, PathChannels, closed_form,
+};
 use crate::geometry::SurfaceHit;
 use crate::math::Ray;
 use crate::medium::Medium;
@@ -52,7 +54,9 @@ pub fn hit_and_free_flight(
     let t_limit = match unbounded {
         // One f32 past the collision, so that a surface at exactly `t` is
         // reported (a flight to `t_max` = `t` escapes: `t < t_max` fails).
-        FreeFlight::Collision { t, .. } if t.is_finite() => f32::from_bits(t.max(0.0).to_bits() + 1),
+        FreeFlight::Collision { t, .. } if t.is_finite() => {
+            f32::from_bits(t.max(0.0).to_bits() + 1)
+        }
         _ => f32::INFINITY,
     };
     let hit = scene.geometry.intersect(ray, 0.0, t_limit);
@@ -62,7 +66,10 @@ pub fn hit_and_free_flight(
         (None, FreeFlight::Collision { .. }) => (hit, unbounded),
         _ => {
             let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
-            (hit, closed_form::free_flight_u(h, 0.0, t_hit, channels.hero, u))
+            (
+                hit,
+                closed_form::free_flight_u(h, 0.0, t_hit, channels.hero, u),
+            )
         }
     }
 }
