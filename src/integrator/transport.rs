@@ -71,7 +71,7 @@ pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 #[inline]
 pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
     let m = max_component(tr);
-    if !(m < SHADOW_ROULETTE_BELOW) || m <= 0.0 {
+    if m.is_nan() || m >= SHADOW_ROULETTE_BELOW || m <= 0.0 {
         return tr;
     }
     let q = m / SHADOW_ROULETTE_BELOW;
