@@ -189,6 +189,32 @@ impl Light {
         }
     }
 
+    /// Whether equiangular distance sampling can aim at this light: a point
+    /// light, or an area light through a sampled point of it
+    /// ([`Light::sample_point`]).
+    pub fn has_points(&self) -> bool {
+        matches!(self, Light::Point { .. } | Light::Area(_))
+    }
+
+    /// The point [`Light::sample`] aims at for the same `u_prim` and `u`,
+    /// whatever the reference point: the position of a point light, the
+    /// sampled point of an area light (uniform by area); `None` for
+    /// directional and environment lights, which have no position. Used by
+    /// equiangular sampling (Kulla and Fajardo 2012), which picks the light
+    /// point before the distance along the ray and then connects to it.
+    pub fn sample_point(&self, geometry: &Geometry, u_prim: f32, u: Vec2) -> Option<Vec3> {
+        match self {
+            Light::Area(a) => {
+                let i = a.cdf.partition_point(|&c| c <= u_prim).min(a.cdf.len() - 1);
+                let [v0, v1, v2] = geometry.triangle(a.first_prim + i as u32);
+                let (b0, b1) = uniform_triangle(u);
+                Some(v0 * b0 + v1 * b1 + v2 * (1.0 - b0 - b1))
+            }
+            Light::Point { position, .. } => Some(*position),
+            Light::Directional { .. } | Light::Environment { .. } => None,
+        }
+    }
+
     /// Solid-angle density with which [`Light::sample`] would produce the
     /// direction from `p` to the point `q` of normal `ng` on this area light
     /// (or, for the environment, any direction).

@@ -63,13 +63,19 @@ struct RenderArgs {
     /// Integrator: volpath, path or raymarch (overrides render.integrator).
     #[arg(long)]
     integrator: Option<String>,
-    /// Free-flight estimator for heterogeneous media: delta or spectral.
+    /// Free-flight estimator for heterogeneous media: delta, spectral or decomposition.
     #[arg(long)]
     free_flight: Option<String>,
     /// Transmittance estimator: closed-form, delta, ratio, residual-ratio,
     /// ray-march or unbiased-ray-march.
     #[arg(long)]
     transmittance: Option<String>,
+    /// Distance sampling of medium next-event estimates: transmittance, equiangular or mis.
+    #[arg(long)]
+    distance_sampling: Option<String>,
+    /// Next-event MIS: direction or null-scattering.
+    #[arg(long)]
+    nee_mis: Option<String>,
     /// Step of the fixed-step ray-march transmittance estimator (scene units).
     #[arg(long)]
     march_step: Option<f64>,
@@ -182,6 +188,8 @@ fn render_options(a: RenderArgs) -> RenderOptions {
             integrator: a.integrator,
             free_flight: a.free_flight,
             transmittance: a.transmittance,
+            distance_sampling: a.distance_sampling,
+            nee_mis: a.nee_mis,
             march_step: a.march_step,
             single_scattering: a.single_scattering.then_some(true),
             raymarch_step: a.step,

@@ -32,6 +32,37 @@ pub fn free_flight_grey<D: DensityField>(
     sampler: &mut Sampler,
     stats: &mut MediumStats,
 ) -> FreeFlight {
+    grey::<D, false>(het, field, lr, ta, tb, sampler, stats).0
+}
+
+/// [`free_flight_grey`] with the light ratio of an escape (1 on a
+/// collision) for null-scattering MIS ([`super::nsmis`]): the product of
+/// `sigma_maj / (sigma_maj - sigma_t)` over the null collisions, the ratio of
+/// ratio tracking's pdf of the same tentative collisions to this flight's.
+pub fn free_flight_grey_nsmis<D: DensityField>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> (FreeFlight, Rgb) {
+    let (ff, light) = grey::<D, true>(het, field, lr, ta, tb, sampler, stats);
+    (ff, Rgb::splat(light))
+}
+
+#[inline(always)]
+fn grey<D: DensityField, const LIGHT: bool>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> (FreeFlight, f32) {
+    let mut light = 1.0f32;
     let k = het.k_t().x;
     let grid = het.majorant();
     let (mut lookups, mut nulls, mut viol) = (0u64, 0u64, 0u64);
@@ -53,6 +84,10 @@ pub fn free_flight_grey<D: DensityField>(
                 Some((c.t, rho))
             } else {
                 nulls += 1;
+                if LIGHT {
+                    let p_null = (1.0 - sigma_t / c.sigma_maj).clamp(0.0, 1.0);
+                    light = (light / p_null).min(RESCALE_ABOVE);
+                }
                 None
             }
         },
@@ -64,15 +99,18 @@ pub fn free_flight_grey<D: DensityField>(
     match hit {
         Some((t, rho)) => {
             stats.real_collisions += 1;
-            FreeFlight::Collision {
-                t,
-                weight: Rgb::ONE,
-                pdf_ratio: Rgb::ONE,
-                sigma_a: het.k_a() * rho,
-                sigma_s: het.k_s() * rho,
-            }
+            (
+                FreeFlight::Collision {
+                    t,
+                    weight: Rgb::ONE,
+                    pdf_ratio: Rgb::ONE,
+                    sigma_a: het.k_a() * rho,
+                    sigma_s: het.k_s() * rho,
+                },
+                1.0,
+            )
         }
-        None => FreeFlight::CLEAR,
+        None => (FreeFlight::CLEAR, light),
     }
 }
 
@@ -94,6 +132,41 @@ pub fn free_flight_hero<D: DensityField>(
     sampler: &mut Sampler,
     stats: &mut MediumStats,
 ) -> FreeFlight {
+    hero_flight::<D, false>(het, field, lr, ta, tb, hero, sampler, stats).0
+}
+
+/// [`free_flight_hero`] with the light ratio of an escape (1 on a
+/// collision) for null-scattering MIS: ratio tracking's pdf of the same
+/// tentative collisions (channel-independent under the shared max-channel
+/// majorant) over the hero's, `prod 1 / (1 - p_real,h)` over the nulls,
+/// rescaled jointly with the weight and the pdf ratio.
+#[allow(clippy::too_many_arguments)]
+pub fn free_flight_hero_nsmis<D: DensityField>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    hero: usize,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> (FreeFlight, Rgb) {
+    hero_flight::<D, true>(het, field, lr, ta, tb, hero, sampler, stats)
+}
+
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn hero_flight<D: DensityField, const LIGHT: bool>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    hero: usize,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> (FreeFlight, Rgb) {
+    let mut light = 1.0f32;
     let k_t = het.k_t();
     let k_max = het.k_t_max();
     let grid = het.majorant();
@@ -127,10 +200,15 @@ pub fn free_flight_hero<D: DensityField>(
                 let pn = p_null[hero];
                 weight *= (Rgb::ONE - f_real) / pn;
                 ratio *= p_null / pn;
-                if ratio.max_element() > RESCALE_ABOVE {
-                    let k = 1.0 / ratio.max_element();
+                if LIGHT {
+                    light /= pn;
+                }
+                let m = ratio.max_element().max(if LIGHT { light } else { 0.0 });
+                if m > RESCALE_ABOVE {
+                    let k = 1.0 / m;
                     weight *= k;
                     ratio *= k;
+                    light *= k;
                 }
                 None
             }
@@ -143,17 +221,23 @@ pub fn free_flight_hero<D: DensityField>(
     match hit {
         Some((t, rho)) => {
             stats.real_collisions += 1;
-            FreeFlight::Collision {
-                t,
+            (
+                FreeFlight::Collision {
+                    t,
+                    weight,
+                    pdf_ratio: ratio,
+                    sigma_a: het.k_a() * rho,
+                    sigma_s: het.k_s() * rho,
+                },
+                Rgb::ONE,
+            )
+        }
+        None => (
+            FreeFlight::Escaped {
                 weight,
                 pdf_ratio: ratio,
-                sigma_a: het.k_a() * rho,
-                sigma_s: het.k_s() * rho,
-            }
-        }
-        None => FreeFlight::Escaped {
-            weight,
-            pdf_ratio: ratio,
-        },
+            },
+            Rgb::splat(light),
+        ),
     }
 }

@@ -30,11 +30,19 @@
 //! | residual ratio tracking | [`residual`] | `T` | none | ~`tau_residual` |
 //! | ray marching | [`march`] | `T` | `O(dt^2)` | `ceil(L / step)` |
 //! | unbiased ray marching | [`unbiased_march`] | `T` | none | `2 N(tau_maj)` on average |
+//! | decomposition tracking | [`decomposition`] | free flight: closed-form control (cell minimum) + delta-tracked residual (chromatic: hero channel) | none | <= ~`tau_residual`, stops at the first collision of either part |
+//! | equiangular sampling | [`equiangular`] | distances with density `~ 1 / |x(t) - y|^2` toward a light point `y` | none (a pdf, for MIS) | 0 |
+//! | majorant distance sampling | [`majorant_distance`] | distances with density `sigma_maj T_maj`, pdf in closed form | none (a pdf, for MIS) | 0 |
+//! | null-scattering shadow estimates | [`nsmis`] | `T` with the light and unidirectional strategies' pdfs, paired with each free flight | none | as ratio / residual ratio tracking |
 
 pub mod channels;
 pub mod closed_form;
+pub mod decomposition;
 pub mod delta;
+pub mod equiangular;
+pub mod majorant_distance;
 pub mod march;
+pub mod nsmis;
 pub mod ratio;
 pub mod residual;
 pub mod spectral;
@@ -66,20 +74,37 @@ pub enum FreeFlightEstimator {
     /// probabilities ([`spectral::free_flight`], the history being the path
     /// throughput); on a grey medium the delta-tracking loop.
     SpectralTracking,
+    /// Decomposition tracking (Kutz et al. 2017, section 5;
+    /// [`decomposition`]): the cell minimum as a homogeneous control sampled
+    /// in closed form, the residual delta-tracked against `max - min`; the
+    /// hero channel's on a chromatic medium. Its collisions report the
+    /// coefficients of the part they hit (control or residual), not of the
+    /// whole medium at the point.
+    DecompositionTracking,
 }
 
 impl FreeFlightEstimator {
-    /// Every estimator, for studies and CLI help.
+    /// The estimators whose collisions report the whole medium's
+    /// coefficients at the collision point (delta and spectral tracking);
+    /// [`Self::EVERY`] adds decomposition tracking.
     pub const ALL: [FreeFlightEstimator; 2] = [
         FreeFlightEstimator::DeltaTracking,
         FreeFlightEstimator::SpectralTracking,
     ];
 
-    /// Parse a name: "delta" or "spectral".
+    /// Every estimator, for studies and CLI help.
+    pub const EVERY: [FreeFlightEstimator; 3] = [
+        FreeFlightEstimator::DeltaTracking,
+        FreeFlightEstimator::SpectralTracking,
+        FreeFlightEstimator::DecompositionTracking,
+    ];
+
+    /// Parse a name: "delta", "spectral" or "decomposition".
     pub fn from_name(name: &str) -> Option<Self> {
         match name {
             "delta" => Some(FreeFlightEstimator::DeltaTracking),
             "spectral" => Some(FreeFlightEstimator::SpectralTracking),
+            "decomposition" => Some(FreeFlightEstimator::DecompositionTracking),
             _ => None,
         }
     }
@@ -89,6 +114,7 @@ impl FreeFlightEstimator {
         match self {
             FreeFlightEstimator::DeltaTracking => "delta",
             FreeFlightEstimator::SpectralTracking => "spectral",
+            FreeFlightEstimator::DecompositionTracking => "decomposition",
         }
     }
 }
@@ -215,9 +241,10 @@ impl PathChannels {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum FreeFlight {
     /// A real collision at distance `t`. `sigma_a` and `sigma_s` are the
-    /// coefficients at the collision point (1/scene-units), so the integrator
-    /// forms the albedo `sigma_s / sigma_t` per channel (guard 0/0 -> 0) and
-    /// the emission `sigma_a / sigma_t * L_e`.
+    /// coefficients at the collision point (1/scene-units; for decomposition
+    /// tracking those of the part collided with), so the integrator forms the
+    /// albedo `sigma_s / sigma_t` per channel (guard 0/0 -> 0) and the
+    /// emission `sigma_a / sigma_t * L_e` from their ratios only.
     Collision {
         /// Distance along the ray, in `[t_min, t_max)`.
         t: f32,
@@ -288,6 +315,9 @@ fn free_flight_heterogeneous(
         return FreeFlight::CLEAR;
     };
     if !h.is_chromatic() {
+        if est == FreeFlightEstimator::DecompositionTracking {
+            return with_density!(h.density(), d => decomposition::free_flight_grey(h, d, &lr, ta, tb, sampler, stats));
+        }
         return with_density!(h.density(), d => delta::free_flight_grey(h, d, &lr, ta, tb, sampler, stats));
     }
     match est {
@@ -296,6 +326,59 @@ fn free_flight_heterogeneous(
         }
         FreeFlightEstimator::SpectralTracking => {
             with_density!(h.density(), d => spectral::free_flight(h, d, &lr, ta, tb, path.throughput, sampler, stats))
+        }
+        FreeFlightEstimator::DecompositionTracking => {
+            with_density!(h.density(), d => decomposition::free_flight_hero(h, d, &lr, ta, tb, path.hero, sampler, stats))
+        }
+    }
+}
+
+/// [`sample_free_flight`] for null-scattering MIS: also the flight's *light
+/// ratio* on escape, `p_light / q` per channel, where `p_light` is the pdf
+/// with which the paired shadow-ray estimator ([`nsmis`]) produces the same
+/// tentative collisions and `q` the scale shared with the flight's weight and
+/// pdf ratio (1 on a collision; homogeneous media: the escape's pdf ratio).
+/// Spectral tracking is not supported (the scene builder rejects it on
+/// chromatic heterogeneous media; on grey ones it is the delta loop).
+#[allow(clippy::too_many_arguments)]
+pub fn sample_free_flight_nsmis(
+    est: FreeFlightEstimator,
+    medium: &Medium,
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    path: PathChannels,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> (FreeFlight, Rgb) {
+    stats.free_flights += 1;
+    match medium {
+        Medium::Homogeneous(h) => {
+            let ff = closed_form::free_flight(h, t_min, t_max, path.hero, sampler);
+            match ff {
+                FreeFlight::Escaped { pdf_ratio, .. } => (ff, pdf_ratio),
+                FreeFlight::Collision { .. } => (ff, Rgb::ONE),
+            }
+        }
+        Medium::Heterogeneous(h) => {
+            let Some((lr, ta, tb)) = h.segment(ray, t_min, t_max) else {
+                return (FreeFlight::CLEAR, Rgb::ONE);
+            };
+            let decomposed = est == FreeFlightEstimator::DecompositionTracking;
+            match (h.is_chromatic(), decomposed) {
+                (false, false) => {
+                    with_density!(h.density(), d => delta::free_flight_grey_nsmis(h, d, &lr, ta, tb, sampler, stats))
+                }
+                (false, true) => {
+                    with_density!(h.density(), d => decomposition::free_flight_grey_nsmis(h, d, &lr, ta, tb, sampler, stats))
+                }
+                (true, false) => {
+                    with_density!(h.density(), d => delta::free_flight_hero_nsmis(h, d, &lr, ta, tb, path.hero, sampler, stats))
+                }
+                (true, true) => {
+                    with_density!(h.density(), d => decomposition::free_flight_hero_nsmis(h, d, &lr, ta, tb, path.hero, sampler, stats))
+                }
+            }
         }
     }
 }

@@ -91,3 +91,114 @@ pub fn track<R>(
     }
     None
 }
+
+/// How a walk of [`track_decomposed`] ended. `control_depth` is the integral
+/// of the per-cell control density from the walk's start to the event (or to
+/// its end), in density x distance: the control optical depth per unit
+/// extinction coefficient.
+#[derive(Clone, Copy, Debug)]
+pub enum Decomposed<R> {
+    /// The control process collided first, at `t` in cell `cell`.
+    Control {
+        /// World distance along the ray.
+        t: f32,
+        /// Majorant cell index.
+        cell: usize,
+        /// Control optical depth (density units) up to `t`.
+        control_depth: f64,
+    },
+    /// The residual callback stopped the walk with `r`.
+    Residual {
+        /// The callback's value.
+        r: R,
+        /// Control optical depth (density units) up to the residual event.
+        control_depth: f64,
+    },
+    /// The walk reached its end without an event.
+    Escaped {
+        /// Control optical depth (density units) of the whole walk.
+        control_depth: f64,
+    },
+}
+
+/// The collision loop of decomposition tracking (Kutz, Habel, Li, Novak
+/// 2017, section 5): in each majorant cell two independent processes run,
+/// the *control* one with constant rate `k_control * control[cell]`
+/// (1/scene-units), sampled in closed form (one exponential per cell), and
+/// the *residual* one, whose tentative collisions have rate
+/// `residual_maj_of(cell)` and are handed to `at_residual` (which returns
+/// `Some(r)` to stop). The earlier event wins; on leaving a cell both
+/// restart at its exit (exact by memorylessness). `control` is in density
+/// units; the control optical depth is accumulated for the caller (chromatic
+/// ratios need it per channel). Guards as in [`track`]: cells with nothing to
+/// sample are crossed without random numbers, and a residual step too short
+/// to change `t` advances it by one ulp.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub fn track_decomposed<R>(
+    grid: &MajorantGrid,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    control: &[f32],
+    k_control: f32,
+    residual_maj_of: impl Fn(usize) -> f32,
+    sampler: &mut Sampler,
+    mut at_residual: impl FnMut(&Tentative, &mut Sampler) -> Option<R>,
+) -> Decomposed<R> {
+    let mut depth = 0.0f64;
+    for seg in grid.walk(lr.o, lr.d, ta, tb) {
+        let rho_c = control[seg.index];
+        let rate_c = k_control * rho_c;
+        let sigma_r = residual_maj_of(seg.index);
+        // The control collision candidate of this cell (closed form).
+        let t_control = if rate_c > 0.0 {
+            seg.t0 - (1.0 - sampler.next_f32()).ln() / rate_c
+        } else {
+            f32::INFINITY
+        };
+        let t_end = if t_control < seg.t1 {
+            t_control
+        } else {
+            seg.t1
+        };
+        if sigma_r > 0.0 {
+            let inv = 1.0 / sigma_r;
+            let mut t = seg.t0;
+            loop {
+                let u = sampler.next_f32();
+                let t_new = t - (1.0 - u).ln() * inv;
+                if !(t_new < t_end) {
+                    break;
+                }
+                t = if t_new > t { t_new } else { next_up(t) };
+                if t >= t_end {
+                    break;
+                }
+                let c = Tentative {
+                    t,
+                    p: lr.at(t),
+                    cell: seg.index,
+                    sigma_maj: sigma_r,
+                };
+                if let Some(r) = at_residual(&c, sampler) {
+                    return Decomposed::Residual {
+                        r,
+                        control_depth: depth + rho_c as f64 * (t - seg.t0) as f64,
+                    };
+                }
+            }
+        }
+        if t_control < seg.t1 {
+            return Decomposed::Control {
+                t: t_control,
+                cell: seg.index,
+                control_depth: depth + rho_c as f64 * (t_control - seg.t0) as f64,
+            };
+        }
+        depth += rho_c as f64 * (seg.t1 - seg.t0) as f64;
+    }
+    Decomposed::Escaped {
+        control_depth: depth,
+    }
+}

@@ -2,9 +2,14 @@
 //! surfaces-only form) and the deterministic ray marcher (`raymarch`), plus
 //! the settings that choose between them and their estimators.
 
+pub mod inscatter;
+pub mod nsmis;
 pub mod raymarch;
 pub mod transport;
 pub mod volpath;
+
+pub use inscatter::DistanceSampling;
+pub use nsmis::NeeMis;
 
 use crate::estimator::{FreeFlightEstimator, MediumStats, TransmittanceEstimator};
 
@@ -122,6 +127,12 @@ pub struct RenderSettings {
     pub free_flight: FreeFlightEstimator,
     /// Transmittance estimator for shadow rays.
     pub transmittance: TransmittanceEstimator,
+    /// Where next-event estimates of medium vertices are taken
+    /// (equiangular sampling and its MIS; [`inscatter`]).
+    pub distance_sampling: DistanceSampling,
+    /// How next-event estimation is weighted against emission found by
+    /// the path ([`nsmis`]).
+    pub nee_mis: NeeMis,
     /// Jitter samples inside the pixel (box filter) or use the pixel centre.
     pub jitter: bool,
     /// Exposure of the PNG preview, in stops.

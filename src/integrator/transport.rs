@@ -2,11 +2,12 @@
 //! and next-event estimation with multiple importance sampling.
 
 use super::Counters;
+use crate::estimator::nsmis::TrackedTransmittance;
 use crate::estimator::{self, TransmittanceEstimator};
 use crate::geometry::offset_ray_origin;
 use crate::light::Light;
 use crate::material::Material;
-use crate::math::{Ray, Rgb, Vec3, max_component};
+use crate::math::{Ray, Rgb, Vec2, Vec3, max_component};
 use crate::sampling::Sampler;
 use crate::sampling::warp::power_heuristic;
 use crate::scene::Scene;
@@ -211,4 +212,204 @@ pub fn emission_weight(
 ) -> f32 {
     let light_pdf = light.pdf(p_prev, q, ng) / scene.lights.len() as f32;
     power_heuristic(scatter_pdf, light_pdf)
+}
+
+/// A light chosen for one next-event estimate, with the random numbers that
+/// place the point on it: drawn first, so that equiangular sampling can aim
+/// at the same point its connection then reaches.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LightPick {
+    /// Index into `Scene::lights`.
+    pub index: usize,
+    /// Probability of choosing it (uniform over lights).
+    pub select_pdf: f32,
+    /// Random number choosing the triangle of an area light.
+    pub u_prim: f32,
+    /// Random numbers of the point (or direction) on it.
+    pub u: Vec2,
+}
+
+impl LightPick {
+    /// The point of a point or area light this pick connects to (see
+    /// [`Light::sample_point`]); `None` for directional and environment lights.
+    pub fn point(&self, scene: &Scene) -> Option<Vec3> {
+        scene.lights[self.index].sample_point(&scene.geometry, self.u_prim, self.u)
+    }
+}
+
+/// Chooses a light uniformly and draws its point's numbers, in the order
+/// [`direct_light`] draws them; `None` in a scene without lights.
+pub fn pick_light(scene: &Scene, sampler: &mut Sampler) -> Option<LightPick> {
+    let n = scene.lights.len();
+    if n == 0 {
+        return None;
+    }
+    let u_light = sampler.next_f32();
+    let u_prim = sampler.next_f32();
+    let u = sampler.next_2d();
+    Some(LightPick {
+        index: ((u_light * n as f32) as usize).min(n - 1),
+        select_pdf: 1.0 / n as f32,
+        u_prim,
+        u,
+    })
+}
+
+/// How the shadow ray of a next-event estimate estimates transmittance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ShadowEstimate {
+    /// The scene's transmittance estimator (direction-only MIS).
+    Scene,
+    /// The estimate paired with the scene's free-flight estimator, with the
+    /// strategies' pdfs (null-scattering MIS, [`crate::estimator::nsmis`]).
+    NullScattering,
+}
+
+/// One next-event estimate before its MIS weight.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NeeSample {
+    /// `f * Tr * L / pdf_light` per channel (no MIS weight applied).
+    pub value: Rgb,
+    /// Light selection probability times the solid-angle density of the
+    /// direction (1 for point and directional lights).
+    pub light_pdf: f32,
+    /// The vertex's own (phase function or BSDF) density of the direction.
+    pub scatter_pdf: f32,
+    /// A point or directional light: no other strategy reaches it.
+    pub is_delta: bool,
+    /// The shadow ray's strategy pdfs ([`ShadowEstimate::NullScattering`];
+    /// all 1 otherwise).
+    pub tracked: TrackedTransmittance,
+}
+
+impl NeeSample {
+    /// The direction-only MIS weight of [`direct_light`]: the power heuristic
+    /// of `light_pdf` against `scatter_pdf`, 1 for delta lights.
+    pub fn direction_weight(&self) -> f32 {
+        if self.is_delta {
+            1.0
+        } else {
+            power_heuristic(self.light_pdf, self.scatter_pdf)
+        }
+    }
+}
+
+/// The shadow ray's origin and length toward a light sample `ls` from a
+/// vertex at `p` (geometric normal `ng` on a surface, `None` in a medium).
+/// The same offsets as [`direct_light`] (which keeps its own copy).
+fn shadow_segment(p: Vec3, ng: Option<Vec3>, ls: &crate::light::LightSample) -> (Vec3, f32) {
+    let origin = match ng {
+        Some(n) => offset_ray_origin(p, n, ls.d),
+        None => p,
+    };
+    let dist = if ls.dist.is_finite() {
+        (ls.dist - (origin - p).dot(ls.d)) * (1.0 - SHADOW_EPSILON)
+    } else {
+        f32::INFINITY
+    };
+    (origin, dist)
+}
+
+/// One next-event estimate from a vertex at `p` toward the light `pick`
+/// (see [`direct_light`] for `ng`, `eval` and the chromatic rules), without
+/// its MIS weight; `None` when it contributes nothing (occluded, behind the
+/// light, zero scattering, zero transmittance).
+#[allow(clippy::too_many_arguments)]
+pub fn sample_nee(
+    scene: &Scene,
+    p: Vec3,
+    ng: Option<Vec3>,
+    medium: Option<u32>,
+    use_media: bool,
+    pick: &LightPick,
+    eval: impl Fn(Vec3) -> (Rgb, f32),
+    shadow: ShadowEstimate,
+    sampler: &mut Sampler,
+    counters: &mut Counters,
+) -> Option<NeeSample> {
+    let light = &scene.lights[pick.index];
+    let ls = light.sample(&scene.geometry, p, pick.u_prim, pick.u)?;
+    if ls.pdf <= 0.0 || max_component(ls.radiance) <= 0.0 {
+        return None;
+    }
+    let (f, scatter_pdf) = eval(ls.d);
+    if max_component(f) <= 0.0 {
+        return None;
+    }
+    let (origin, dist) = shadow_segment(p, ng, &ls);
+    let tracked = match shadow {
+        ShadowEstimate::Scene => TrackedTransmittance {
+            tr: shadow_transmittance(
+                scene,
+                origin,
+                ls.d,
+                dist,
+                medium,
+                scene.settings.transmittance,
+                use_media,
+                sampler,
+                counters,
+            ),
+            light: Rgb::ONE,
+            uni: Rgb::ONE,
+        },
+        ShadowEstimate::NullScattering => tracked_shadow(
+            scene, origin, ls.d, dist, medium, use_media, sampler, counters,
+        ),
+    };
+    if max_component(tracked.tr.abs()) <= 0.0 {
+        return None;
+    }
+    let light_pdf = pick.select_pdf * ls.pdf;
+    Some(NeeSample {
+        value: f * tracked.tr * ls.radiance / light_pdf,
+        light_pdf,
+        scatter_pdf,
+        is_delta: ls.is_delta,
+        tracked,
+    })
+}
+
+/// [`shadow_transmittance`] with the null-scattering strategies' pdfs: each
+/// medium segment is estimated by the estimator paired with the scene's
+/// free-flight estimator ([`crate::estimator::nsmis`]) and the products are
+/// returned.
+#[allow(clippy::too_many_arguments)]
+pub fn tracked_shadow(
+    scene: &Scene,
+    origin: Vec3,
+    d: Vec3,
+    dist: f32,
+    medium: Option<u32>,
+    use_media: bool,
+    sampler: &mut Sampler,
+    counters: &mut Counters,
+) -> TrackedTransmittance {
+    let mut acc = TrackedTransmittance::CLEAR;
+    let tr = walk_transmittance(
+        scene,
+        origin,
+        d,
+        dist,
+        medium,
+        counters,
+        |m, ray, t_end, counters| {
+            if !use_media {
+                return Rgb::ONE;
+            }
+            let m = m as usize;
+            let seg = crate::estimator::nsmis::transmittance(
+                scene.settings.free_flight,
+                &scene.media[m],
+                ray,
+                0.0,
+                t_end,
+                sampler,
+                &mut counters.media[m],
+            );
+            acc = acc.then(seg);
+            seg.tr
+        },
+    );
+    TrackedTransmittance { tr, ..acc }
 }

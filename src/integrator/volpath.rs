@@ -107,7 +107,9 @@
 //! the render summary.
 
 use super::Counters;
-use super::transport::{direct_light, emission_weight};
+use super::inscatter::{self, DirectionWeight, DistanceSampling};
+use super::nsmis::{LightRatio, NeeMis, unidirectional_weight};
+use super::transport::{ShadowEstimate, direct_light, emission_weight, pick_light, sample_nee};
 use crate::estimator::{self, FreeFlight, PathChannels};
 use crate::geometry::offset_ray_origin;
 use crate::math::{Ray, Rgb, max_component};
@@ -158,6 +160,31 @@ impl PathThroughput {
         beta: Rgb::ONE,
         r: Rgb::ONE,
     };
+
+    /// [`Self::add_flight`] that also folds the flight's light ratio into
+    /// the light strategy's ratios `r_l` (null-scattering MIS,
+    /// [`super::nsmis`]) over the same `d`.
+    #[inline]
+    pub fn add_flight_with_light(
+        &mut self,
+        weight: Rgb,
+        pdf_ratio: Rgb,
+        light_ratio: Rgb,
+        r_l: &mut LightRatio,
+    ) -> bool {
+        // The `d` of `add_flight` (which takes 1 for pdf ratios of 1).
+        let d = if pdf_ratio == Rgb::ONE {
+            1.0
+        } else {
+            let q = self.r * pdf_ratio;
+            (q.x + q.y + q.z) * (1.0 / 3.0)
+        };
+        let alive = self.add_flight(weight, pdf_ratio);
+        if alive {
+            r_l.add_flight(light_ratio, d);
+        }
+        alive
+    }
 
     /// Adds a free flight's `weight` and `pdf_ratio` ([`FreeFlight`]);
     /// returns whether the path still carries anything. A flight with
@@ -219,6 +246,33 @@ fn path_channels(
     }
 }
 
+/// Receives every contribution to a path's radiance estimate, with the
+/// number of real scattering events of the path that made it (0 for
+/// emission seen directly, `d` for a next-event estimate at the `d`-th
+/// vertex or emission found after `d` events). The sum of the contributions
+/// is the value [`radiance`] returns. For variance studies
+/// ([`crate::study::breakdown`]); normal renders pass [`NoSink`].
+pub trait RadianceSink {
+    /// One contribution `l` of a path with `scattering_events` events.
+    fn add(&mut self, scattering_events: u32, l: Rgb);
+}
+
+/// The sink of normal renders: does nothing, and compiles to nothing.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct NoSink;
+
+impl RadianceSink for NoSink {
+    #[inline(always)]
+    fn add(&mut self, _scattering_events: u32, _l: Rgb) {}
+}
+
+/// Adds `x` to the estimate and reports it to the sink.
+#[inline(always)]
+fn contribute<S: RadianceSink>(l: &mut Rgb, sink: &mut S, scattering_events: u32, x: Rgb) {
+    *l += x;
+    sink.add(scattering_events, x);
+}
+
 /// Radiance arriving at the camera along `ray`. `use_media = false` gives the
 /// surfaces-only `path` integrator.
 pub fn radiance(
@@ -228,21 +282,54 @@ pub fn radiance(
     sampler: &mut Sampler,
     counters: &mut Counters,
 ) -> Rgb {
-    radiance_observed(scene, ray, use_media, sampler, counters, |_| {})
+    radiance_split(
+        scene,
+        ray,
+        use_media,
+        sampler,
+        counters,
+        |_| {},
+        &mut NoSink,
+    )
 }
 
 /// [`radiance`], calling `observe` at every real scattering vertex (for tests
 /// of the path weights; the no-op closure of [`radiance`] compiles away).
 pub fn radiance_observed(
     scene: &Scene,
+    ray: Ray,
+    use_media: bool,
+    sampler: &mut Sampler,
+    counters: &mut Counters,
+    observe: impl FnMut(&ScatteringVertex),
+) -> Rgb {
+    radiance_split(
+        scene,
+        ray,
+        use_media,
+        sampler,
+        counters,
+        observe,
+        &mut NoSink,
+    )
+}
+
+/// [`radiance_observed`], also handing every contribution to `sink` with
+/// its path's number of scattering events ([`RadianceSink`]).
+#[allow(clippy::too_many_lines)]
+pub fn radiance_split<S: RadianceSink>(
+    scene: &Scene,
     mut ray: Ray,
     use_media: bool,
     sampler: &mut Sampler,
     counters: &mut Counters,
     mut observe: impl FnMut(&ScatteringVertex),
+    sink: &mut S,
 ) -> Rgb {
     let settings = &scene.settings;
     let max_depth = settings.max_depth.unwrap_or(u32::MAX);
+    let null_scattering = settings.nee_mis == NeeMis::NullScattering;
+    let distance = settings.distance_sampling;
     let mut l = Rgb::ZERO;
     let mut path = PathThroughput::START;
     let mut hero: Option<usize> = None;
@@ -251,6 +338,9 @@ pub fn radiance_observed(
     // Density of the direction the current ray was sampled with; 0 for camera
     // rays and straight continuations (no MIS on what they find).
     let mut scatter_pdf = 0.0f32;
+    // Null-scattering MIS: the light strategy's pdf ratios along the
+    // continuation of the last vertex.
+    let mut r_l = LightRatio(Rgb::ZERO);
     let mut prev_p = ray.o;
     counters.paths += 1;
     let mut null_crossings = 0u32;
@@ -263,16 +353,52 @@ pub fn radiance_observed(
         if let Some(mid) = medium {
             let m = &scene.media[mid as usize];
             let channels = path_channels(m, &mut hero, path.beta, sampler);
-            match estimator::sample_free_flight(
-                settings.free_flight,
-                m,
-                &ray,
-                0.0,
-                t_hit,
-                channels,
-                sampler,
-                &mut counters.media[mid as usize],
-            ) {
+            // Equiangular / MIS distance sampling of the direct light along
+            // this segment (module docs of `inscatter`).
+            if distance != DistanceSampling::Transmittance && use_media && depth < max_depth {
+                let d = inscatter::segment(
+                    scene,
+                    &ray,
+                    t_hit,
+                    mid,
+                    path.r,
+                    distance,
+                    null_scattering,
+                    sampler,
+                    counters,
+                );
+                if d != Rgb::ZERO {
+                    contribute(&mut l, sink, depth + 1, path.beta * d);
+                }
+            }
+            let r_before = path.r;
+            let (flight, light_ratio) = if null_scattering {
+                estimator::sample_free_flight_nsmis(
+                    settings.free_flight,
+                    m,
+                    &ray,
+                    0.0,
+                    t_hit,
+                    channels,
+                    sampler,
+                    &mut counters.media[mid as usize],
+                )
+            } else {
+                (
+                    estimator::sample_free_flight(
+                        settings.free_flight,
+                        m,
+                        &ray,
+                        0.0,
+                        t_hit,
+                        channels,
+                        sampler,
+                        &mut counters.media[mid as usize],
+                    ),
+                    Rgb::ONE,
+                )
+            };
+            match flight {
                 FreeFlight::Collision {
                     t,
                     weight,
@@ -285,7 +411,12 @@ pub fn radiance_observed(
                     }
                     let sigma_t = sigma_a + sigma_s;
                     if m.has_emission() {
-                        l += path.beta * safe_ratio(sigma_a, sigma_t) * m.emission();
+                        contribute(
+                            &mut l,
+                            sink,
+                            depth,
+                            path.beta * safe_ratio(sigma_a, sigma_t) * m.emission(),
+                        );
                     }
                     if depth >= max_depth {
                         break;
@@ -305,26 +436,69 @@ pub fn radiance_observed(
                     let p = ray.at(t);
                     let phase = m.phase();
                     let d_in = ray.d;
-                    l += path.beta
-                        * direct_light(
-                            scene,
-                            p,
-                            None,
-                            medium,
-                            use_media,
-                            |d| {
-                                let (v, pdf) = phase.eval_pdf(d_in, d);
-                                (Rgb::splat(v), pdf)
-                            },
-                            sampler,
-                            counters,
-                        );
+                    let eval = |d| {
+                        let (v, pdf) = phase.eval_pdf(d_in, d);
+                        (Rgb::splat(v), pdf)
+                    };
+                    let nee = match (distance, m) {
+                        (DistanceSampling::Transmittance, _) if !null_scattering => {
+                            direct_light(scene, p, None, medium, use_media, eval, sampler, counters)
+                        }
+                        (DistanceSampling::Transmittance, _) => weighted_nee(
+                            scene, p, None, medium, use_media, eval, path.r, sampler, counters,
+                        ),
+                        // Homogeneous: the collision is the transmittance
+                        // strategy's sample of the distance MIS.
+                        (_, Medium::Homogeneous(h)) => match pick_light(scene, sampler) {
+                            Some(pick) => {
+                                let w = inscatter::transmittance_weight(
+                                    scene, distance, h, &ray, t_hit, t, r_before, &pick,
+                                );
+                                if w > 0.0 {
+                                    let dw = if null_scattering {
+                                        DirectionWeight::NullScattering(path.r)
+                                    } else {
+                                        DirectionWeight::Direction
+                                    };
+                                    sample_nee(
+                                        scene,
+                                        p,
+                                        None,
+                                        medium,
+                                        use_media,
+                                        &pick,
+                                        eval,
+                                        if null_scattering {
+                                            ShadowEstimate::NullScattering
+                                        } else {
+                                            ShadowEstimate::Scene
+                                        },
+                                        sampler,
+                                        counters,
+                                    )
+                                    .map_or(Rgb::ZERO, |n| n.value * (dw.of(&n) * w))
+                                } else {
+                                    Rgb::ZERO
+                                }
+                            }
+                            None => Rgb::ZERO,
+                        },
+                        // Heterogeneous: the segment estimator took the
+                        // next-event estimates of this segment.
+                        (_, Medium::Heterogeneous(_)) => Rgb::ZERO,
+                    };
+                    if nee != Rgb::ZERO {
+                        contribute(&mut l, sink, depth, path.beta * nee);
+                    }
                     let ps = phase.sample(d_in, sampler.next_2d());
                     if ps.pdf.is_nan() || ps.pdf <= 0.0 {
                         break;
                     }
                     path.beta *= ps.value / ps.pdf;
                     scatter_pdf = ps.pdf;
+                    if null_scattering {
+                        r_l = LightRatio::at_vertex(path.r, ps.pdf);
+                    }
                     prev_p = p;
                     ray = Ray::new(p, ps.d_out);
                     if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
@@ -333,7 +507,11 @@ pub fn radiance_observed(
                     continue;
                 }
                 FreeFlight::Escaped { weight, pdf_ratio } => {
-                    if !path.add_flight(weight, pdf_ratio) {
+                    if null_scattering && scatter_pdf > 0.0 {
+                        if !path.add_flight_with_light(weight, pdf_ratio, light_ratio, &mut r_l) {
+                            break;
+                        }
+                    } else if !path.add_flight(weight, pdf_ratio) {
                         break;
                     }
                 }
@@ -346,11 +524,17 @@ pub fn radiance_observed(
                 let light = &scene.lights[env];
                 if let crate::light::Light::Environment { radiance } = light {
                     let w = if scatter_pdf > 0.0 {
-                        emission_weight(scene, light, prev_p, ray.o, ray.d, scatter_pdf)
+                        if null_scattering {
+                            let light_pdf =
+                                light.pdf(prev_p, ray.o, ray.d) / scene.lights.len() as f32;
+                            unidirectional_weight(path.r, r_l.0, light_pdf)
+                        } else {
+                            emission_weight(scene, light, prev_p, ray.o, ray.d, scatter_pdf)
+                        }
                     } else {
                         1.0
                     };
-                    l += beta * *radiance * w;
+                    contribute(&mut l, sink, depth, beta * *radiance * w);
                 }
             }
             break;
@@ -360,17 +544,18 @@ pub fn radiance_observed(
         let le = surface.material.emitted(h.ng, ray.d);
         if max_component(le) > 0.0 {
             let w = match surface.light {
-                Some(li) if scatter_pdf > 0.0 => emission_weight(
-                    scene,
-                    &scene.lights[li as usize],
-                    prev_p,
-                    h.p,
-                    h.ng,
-                    scatter_pdf,
-                ),
+                Some(li) if scatter_pdf > 0.0 => {
+                    let light = &scene.lights[li as usize];
+                    if null_scattering {
+                        let light_pdf = light.pdf(prev_p, h.p, h.ng) / scene.lights.len() as f32;
+                        unidirectional_weight(path.r, r_l.0, light_pdf)
+                    } else {
+                        emission_weight(scene, light, prev_p, h.p, h.ng, scatter_pdf)
+                    }
+                }
                 _ => 1.0,
             };
-            l += beta * le * w;
+            contribute(&mut l, sink, depth, beta * le * w);
         }
 
         if surface.material == crate::material::Material::Null {
@@ -405,22 +590,39 @@ pub fn radiance_observed(
         // Reflection only: directions on the far side of the geometric
         // surface are rejected.
         let side = if d_in.dot(h.ng) < 0.0 { h.ng } else { -h.ng };
-        l += beta
-            * direct_light(
+        let eval = |d: crate::math::Vec3| {
+            if d.dot(side) <= 0.0 {
+                return (Rgb::ZERO, 0.0);
+            }
+            material.eval(d_in, d, ns)
+        };
+        let nee = if null_scattering {
+            weighted_nee(
                 scene,
                 h.p,
                 Some(h.ng),
                 medium,
                 use_media,
-                |d| {
-                    if d.dot(side) <= 0.0 {
-                        return (Rgb::ZERO, 0.0);
-                    }
-                    material.eval(d_in, d, ns)
-                },
+                eval,
+                path.r,
                 sampler,
                 counters,
-            );
+            )
+        } else {
+            direct_light(
+                scene,
+                h.p,
+                Some(h.ng),
+                medium,
+                use_media,
+                eval,
+                sampler,
+                counters,
+            )
+        };
+        if nee != Rgb::ZERO {
+            contribute(&mut l, sink, depth, beta * nee);
+        }
         let Some(bs) = material.sample(d_in, ns, sampler.next_2d()) else {
             break;
         };
@@ -429,6 +631,9 @@ pub fn radiance_observed(
         }
         path.beta *= bs.weight;
         scatter_pdf = bs.pdf;
+        if null_scattering {
+            r_l = LightRatio::at_vertex(path.r, bs.pdf);
+        }
         prev_p = h.p;
         ray = Ray::new(offset_ray_origin(h.p, h.ng, bs.d_out), bs.d_out);
         if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
@@ -436,6 +641,41 @@ pub fn radiance_observed(
         }
     }
     l
+}
+
+/// A next-event estimate under null-scattering MIS: light pick, shadow ray
+/// with the paired estimator, weight [`super::nsmis::nee_weight`] for the
+/// path's pdf ratios `r` at the vertex.
+#[allow(clippy::too_many_arguments)]
+fn weighted_nee(
+    scene: &Scene,
+    p: crate::math::Vec3,
+    ng: Option<crate::math::Vec3>,
+    medium: Option<u32>,
+    use_media: bool,
+    eval: impl Fn(crate::math::Vec3) -> (Rgb, f32),
+    r: Rgb,
+    sampler: &mut Sampler,
+    counters: &mut Counters,
+) -> Rgb {
+    let Some(pick) = pick_light(scene, sampler) else {
+        return Rgb::ZERO;
+    };
+    match sample_nee(
+        scene,
+        p,
+        ng,
+        medium,
+        use_media,
+        &pick,
+        eval,
+        ShadowEstimate::NullScattering,
+        sampler,
+        counters,
+    ) {
+        Some(n) => n.value * DirectionWeight::NullScattering(r).of(&n),
+        None => Rgb::ZERO,
+    }
 }
 
 /// After the `depth`-th scattering event: the hard depth cap, then Russian

@@ -10,7 +10,9 @@ use crate::camera::{Camera, Projection};
 use crate::error::{Error, KeyError, Result};
 use crate::estimator::{FreeFlightEstimator, ResidualControl, TransmittanceEstimator};
 use crate::geometry::{self, Geometry, Mesh, Transform, shapes};
-use crate::integrator::{IntegratorKind, QuadratureRule, RayMarchSettings, RenderSettings};
+use crate::integrator::{
+    DistanceSampling, IntegratorKind, NeeMis, QuadratureRule, RayMarchSettings, RenderSettings,
+};
 use crate::light::{AreaLight, Light};
 use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec3};
@@ -33,6 +35,10 @@ pub struct Overrides {
     pub free_flight: Option<String>,
     /// `--transmittance`.
     pub transmittance: Option<String>,
+    /// `--distance-sampling`.
+    pub distance_sampling: Option<String>,
+    /// `--nee-mis`.
+    pub nee_mis: Option<String>,
     /// `--march-step`.
     pub march_step: Option<f64>,
     /// `--single-scattering`.
@@ -211,7 +217,26 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
         KeyError::new(
             "render.free_flight",
             ff_name,
-            "unknown free-flight estimator (expected delta or spectral)",
+            "unknown free-flight estimator (expected delta, spectral or decomposition)",
+        )
+    })?;
+    let ds_name = ov
+        .distance_sampling
+        .as_deref()
+        .unwrap_or(&r.distance_sampling);
+    let distance_sampling = DistanceSampling::from_name(ds_name).ok_or_else(|| {
+        KeyError::new(
+            "render.distance_sampling",
+            ds_name,
+            "expected transmittance, equiangular or mis",
+        )
+    })?;
+    let nm_name = ov.nee_mis.as_deref().unwrap_or(&r.nee_mis);
+    let nee_mis = NeeMis::from_name(nm_name).ok_or_else(|| {
+        KeyError::new(
+            "render.nee_mis",
+            nm_name,
+            "expected direction or null-scattering",
         )
     })?;
     let march_step = positive("render.march_step", ov.march_step.unwrap_or(r.march_step))?;
@@ -276,6 +301,8 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
         integrator,
         free_flight,
         transmittance,
+        distance_sampling,
+        nee_mis,
         jitter: r.jitter,
         preview_exposure: exposure,
         raymarch: RayMarchSettings {
@@ -597,7 +624,55 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         setup_time_s: 0.0,
     };
     check_camera_medium(&scene)?;
+    check_null_scattering(&scene)?;
     Ok(scene)
+}
+
+/// Null-scattering MIS needs shadow rays that can evaluate the
+/// unidirectional strategy's pdf of their own tentative collisions: not
+/// possible for spectral tracking in a chromatic heterogeneous medium (its
+/// collision probabilities depend on the path's history), nor, together with
+/// equiangular distance sampling, for the hero channel's pdf ratios at an
+/// equiangular point of a chromatic heterogeneous medium (they depend on the
+/// null collisions delta tracking would have taken).
+fn check_null_scattering(scene: &Scene) -> Result<(), KeyError> {
+    let s = &scene.settings;
+    if s.nee_mis != NeeMis::NullScattering {
+        return Ok(());
+    }
+    let chromatic_het = scene
+        .media
+        .iter()
+        .position(|m| !m.is_homogeneous() && m.is_chromatic());
+    let Some(i) = chromatic_het else {
+        return Ok(());
+    };
+    let name = &scene.medium_names[i];
+    if s.free_flight == FreeFlightEstimator::SpectralTracking {
+        return Err(KeyError::new(
+            "render.nee_mis",
+            "null-scattering",
+            format!(
+                "needs free_flight = \"delta\" or \"decomposition\" with the chromatic \
+                 heterogeneous medium {name:?} (spectral tracking's collision probabilities \
+                 depend on the path history, which a shadow ray cannot reproduce)"
+            ),
+        ));
+    }
+    if s.distance_sampling != DistanceSampling::Transmittance {
+        return Err(KeyError::new(
+            "render.nee_mis",
+            "null-scattering",
+            format!(
+                "cannot be combined with distance_sampling = {:?} in the chromatic \
+                 heterogeneous medium {name:?} (the hero channel's pdf ratios at an \
+                 equiangular point are not defined); use grey media or \
+                 distance_sampling = \"transmittance\"",
+                s.distance_sampling.name()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {

@@ -73,8 +73,15 @@ pub struct RenderDesc {
     pub integrator: String,
     /// Restrict `volpath` to paths with at most one scattering event.
     pub single_scattering: bool,
-    /// Free-flight estimator name for heterogeneous media: `"delta"` or `"spectral"`.
+    /// Free-flight estimator name for heterogeneous media: `"delta"`,
+    /// `"spectral"` or `"decomposition"`.
     pub free_flight: String,
+    /// Where next-event estimates of medium vertices are taken:
+    /// `"transmittance"`, `"equiangular"` or `"mis"`.
+    pub distance_sampling: String,
+    /// Weighting of next-event estimation against emission found by the
+    /// path: `"direction"` or `"null-scattering"`.
+    pub nee_mis: String,
     /// Transmittance estimator name for shadow rays.
     pub transmittance: String,
     /// Step (scene units) of the fixed-step `"ray-march"` transmittance estimator.
@@ -100,6 +107,8 @@ impl Default for RenderDesc {
             integrator: "volpath".into(),
             single_scattering: false,
             free_flight: "delta".into(),
+            distance_sampling: "transmittance".into(),
+            nee_mis: "direction".into(),
             transmittance: "ratio".into(),
             march_step: 0.05,
             residual_control: "mean".into(),

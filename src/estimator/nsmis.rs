@@ -1,0 +1,211 @@
+//! Shadow-ray transmittance for null-scattering MIS: the transmittance
+//! estimate of a segment together with the (relative) pdfs with which the
+//! light strategy and the unidirectional strategy produce its tentative
+//! collisions.
+//!
+//! Miller, Georgiev, Jarosz 2019, "A null-scattering path integral
+//! formulation of light transport" (ACM TOG 38(4)), sections 5 and 7; pbrt-v4's
+//! VolPathIntegrator carries the same quantities as `r_l` and `r_u`.
+//!
+//! In the null-scattering formulation a light path through a heterogeneous
+//! medium is a sequence of tentative collisions sampled from the majorant.
+//! Next-event estimation generates them by *ratio tracking* (every one is
+//! null; its "pdf" is that of the tentative collisions alone,
+//! `prod sigma_maj e^{-tau_maj}`, the same for every channel), the
+//! unidirectional strategy by *delta tracking* (each one null with
+//! probability `sigma_n,k / sigma_maj` for hero `k`). So, up to the factor
+//! they share, the light strategy's pdf is `l_k = 1` and the unidirectional
+//! one's `u_k = prod (sigma_n,k / sigma_maj)^+`, while the transmittance
+//! estimate is `T_c = prod (1 - sigma_t,c / sigma_maj)` (unclamped, unbiased
+//! even under a low majorant). Both strategies must walk the *same*
+//! tentative-collision process for the weights to partition: each free-flight
+//! estimator has its paired estimate here.
+//!
+//! | free flight | paired shadow estimate | `l_k` | `u_k / l_k` |
+//! |---|---|---|---|
+//! | homogeneous closed form | closed form `T_c = e^{-sigma_t,c d}` | `T_k` | 1 |
+//! | `delta` (grey or hero) | ratio tracking, max-channel majorant | 1 | `prod (1 - sigma_t,k / sigma_maj)^+` |
+//! | `decomposition` | residual ratio tracking with the minimum control | `e^{-k_t,k tau_min}` | `prod (1 - sigma_r,k / sigma_rmaj)^+` |
+//!
+//! In a homogeneous segment (majorant = extinction, no null collisions) the
+//! closed form stands for ratio tracking's 0/1 estimate averaged over its
+//! tentative collisions, and both strategies' pdfs carry the same `T_k`
+//! (pbrt-v4's spectral majorant does the same); likewise the control part of
+//! decomposition tracking. The estimates are products over the segments of
+//! a shadow ray ([`crate::integrator::transport`]).
+
+use super::tracking::track;
+use super::{FreeFlightEstimator, MediumStats, closed_form};
+use crate::math::{Ray, Rgb};
+use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
+use crate::medium::{DensityField, Medium};
+use crate::sampling::Sampler;
+use crate::with_density;
+
+/// A transmittance estimate with the two strategies' relative pdfs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackedTransmittance {
+    /// The transmittance estimate per channel (unbiased).
+    pub tr: Rgb,
+    /// The light strategy's pdf per hero channel, up to a factor shared
+    /// with [`Self::uni`].
+    pub light: Rgb,
+    /// The unidirectional strategy's pdf per hero channel, same factor.
+    pub uni: Rgb,
+}
+
+impl TrackedTransmittance {
+    /// Nothing in the way.
+    pub const CLEAR: TrackedTransmittance = TrackedTransmittance {
+        tr: Rgb::ONE,
+        light: Rgb::ONE,
+        uni: Rgb::ONE,
+    };
+
+    /// The product of two consecutive segments.
+    #[inline]
+    pub fn then(self, o: TrackedTransmittance) -> TrackedTransmittance {
+        TrackedTransmittance {
+            tr: self.tr * o.tr,
+            light: self.light * o.light,
+            uni: self.uni * o.uni,
+        }
+    }
+}
+
+/// The transmittance of `[t_min, t_max]` of the unit-direction world ray
+/// with the pdfs of the strategy paired with free-flight estimator `ff` (see
+/// the module docs; spectral tracking is not supported and uses the delta
+/// pairing, which the scene builder rejects for chromatic heterogeneous
+/// media). Counts into `stats`.
+#[allow(clippy::too_many_arguments)]
+pub fn transmittance(
+    ff: FreeFlightEstimator,
+    medium: &Medium,
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> TrackedTransmittance {
+    stats.transmittance_estimates += 1;
+    match medium {
+        Medium::Homogeneous(h) => {
+            let t = closed_form::transmittance(h, t_min, t_max);
+            TrackedTransmittance {
+                tr: t,
+                light: t,
+                uni: t,
+            }
+        }
+        Medium::Heterogeneous(h) => {
+            let Some((lr, ta, tb)) = h.segment(ray, t_min, t_max) else {
+                return TrackedTransmittance::CLEAR;
+            };
+            match ff {
+                FreeFlightEstimator::DecompositionTracking => {
+                    with_density!(h.density(), d => residual_min(h, d, &lr, ta, tb, sampler, stats))
+                }
+                _ => with_density!(h.density(), d => ratio(h, d, &lr, ta, tb, sampler, stats)),
+            }
+        }
+    }
+}
+
+/// Ratio tracking with the max-channel majorant, and the delta-tracking pdf
+/// ratio of its tentative collisions.
+#[allow(clippy::too_many_arguments)]
+pub fn ratio<D: DensityField>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> TrackedTransmittance {
+    let k_t = het.k_t();
+    let k_max = het.k_t_max();
+    let grid = het.majorant();
+    let (mut lookups, mut viol) = (0u64, 0u64);
+    let mut w = Rgb::ONE;
+    let mut u = Rgb::ONE;
+    track(
+        grid,
+        lr,
+        ta,
+        tb,
+        |c| grid.max[c] * k_max,
+        sampler,
+        |c, _| {
+            let rho = field.density(c.p);
+            lookups += 1;
+            let f = Rgb::ONE - k_t * (rho / c.sigma_maj);
+            if f.min_element() < 0.0 {
+                viol += 1;
+            }
+            w *= f;
+            u *= f.max(Rgb::ZERO);
+            if w == Rgb::ZERO { Some(()) } else { None }
+        },
+    );
+    stats.density_lookups += lookups;
+    stats.majorant_violations += viol;
+    TrackedTransmittance {
+        tr: w,
+        light: Rgb::ONE,
+        uni: u,
+    }
+}
+
+/// Residual ratio tracking with the cells' minimum as control, and the
+/// decomposition-tracking pdf ratio of its residual tentative collisions.
+#[allow(clippy::too_many_arguments)]
+pub fn residual_min<D: DensityField>(
+    het: &Heterogeneous,
+    field: &D,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sampler: &mut Sampler,
+    stats: &mut MediumStats,
+) -> TrackedTransmittance {
+    let k_t = het.k_t();
+    let k_max = het.k_t_max();
+    let grid = het.majorant();
+    let tau_min = grid.integrate(&grid.min, lr.o, lr.d, ta, tb);
+    let (mut lookups, mut viol) = (0u64, 0u64);
+    let mut w = Rgb::ONE;
+    let mut u = Rgb::ONE;
+    track(
+        grid,
+        lr,
+        ta,
+        tb,
+        |c| (grid.max[c] - grid.min[c]).max(0.0) * k_max,
+        sampler,
+        |c, _| {
+            let rho = field.density(c.p);
+            lookups += 1;
+            let f = Rgb::ONE - k_t * ((rho - grid.min[c.cell]) / c.sigma_maj);
+            if f.min_element() < 0.0 {
+                viol += 1;
+            }
+            w *= f;
+            u *= f.max(Rgb::ZERO);
+            if w == Rgb::ZERO { Some(()) } else { None }
+        },
+    );
+    stats.density_lookups += lookups;
+    stats.majorant_violations += viol;
+    let control = Rgb::new(
+        (-(k_t.x as f64) * tau_min).exp() as f32,
+        (-(k_t.y as f64) * tau_min).exp() as f32,
+        (-(k_t.z as f64) * tau_min).exp() as f32,
+    );
+    TrackedTransmittance {
+        tr: w * control,
+        light: control,
+        uni: u * control,
+    }
+}
