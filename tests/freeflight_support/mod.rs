@@ -54,6 +54,13 @@ direction = [0.4, -1.0, -0.3]
 irradiance = 2.0
 "#
         }
+        "environment" => {
+            r#"
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#
+        }
         // Point light and environment together (an environment has no point:
         // the transmittance strategy keeps it).
         "point+environment" => {
@@ -178,4 +185,24 @@ pub fn agrees_with(
     let z = z_test(&test.image, reference, ALPHA, fl);
     report(what, &z);
     (z, test)
+}
+
+/// The whole image's z-score: `sum(test - reference) / sqrt(sum(var_test +
+/// var_reference + floor^2))` over every pixel channel. Far more sensitive to
+/// a small bias spread over the image than the per-pixel test (a few percent
+/// at a few hundred spp).
+pub fn image_z(test: &Image, reference: &Image, floor: f64) -> f64 {
+    let (mut d, mut v) = (0.0f64, 0.0f64);
+    for i in 0..test.mean.len() {
+        for c in 0..3 {
+            d += test.mean[i][c] as f64 - reference.mean[i][c] as f64;
+            v += test.variance[i][c] as f64 + reference.variance[i][c] as f64 + floor * floor;
+        }
+    }
+    if v > 0.0 { d / v.sqrt() } else if d == 0.0 { 0.0 } else { f64::INFINITY }
+}
+
+/// Two-sided threshold for `n` whole-image z-scores at family-wise `ALPHA`.
+pub fn image_z_threshold(n: usize) -> f64 {
+    voltrace::stats::sidak_z_threshold(ALPHA, n)
 }
