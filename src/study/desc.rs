@@ -76,6 +76,9 @@ pub struct StudyDesc {
     /// False-colour image settings.
     #[serde(default)]
     pub images: ImagesDesc,
+    /// The variance breakdown by scattering depth (off unless `spp` is set).
+    #[serde(default)]
+    pub breakdown: BreakdownDesc,
     /// The configurations compared, at least one.
     pub configurations: Vec<ConfigDesc>,
 }
@@ -382,6 +385,15 @@ pub struct ImagesDesc {
     pub scale: Option<u32>,
 }
 
+/// `[breakdown]`: the variance breakdown by scattering depth
+/// ([`super::breakdown`]), a separate pass per configuration.
+#[derive(Clone, Debug, Default, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct BreakdownDesc {
+    /// Samples per pixel of the pass (>= 2); absent: no breakdown.
+    pub spp: Option<u32>,
+}
+
 /// Names usable in file names.
 fn valid_name(s: &str) -> bool {
     !s.is_empty()
@@ -548,6 +560,11 @@ impl StudyDesc {
         }
         if self.images.scale == Some(0) {
             return Err(KeyError::new("images.scale", 0, "must be >= 1"));
+        }
+        if let Some(n) = self.breakdown.spp
+            && n < 2
+        {
+            return Err(KeyError::new("breakdown.spp", n, "must be >= 2"));
         }
         Ok(())
     }

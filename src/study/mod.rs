@@ -12,11 +12,13 @@
 //! - [`run`]: orchestration (reference, renders, timing, caching);
 //! - [`plot`]: convergence plots, efficiency bars, false-colour images;
 //! - [`report`]: writes `report.md`;
+//! - [`breakdown`]: the variance breakdown by scattering depth;
 //! - [`compare`]: the `compare` command;
 //! - [`machine`]: CPU model, cores, process CPU time.
 //!
 //! The study format and outputs are documented in `docs/STUDY.md`.
 
+pub mod breakdown;
 pub mod compare;
 pub mod desc;
 pub mod machine;

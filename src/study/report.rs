@@ -2,6 +2,7 @@
 //! time to reach the target error and of efficiency relative to the best,
 //! and the figures inlined.
 
+use super::breakdown::{BUCKET_NAMES, BUCKETS, DepthBreakdown};
 use super::desc::DepthValue;
 use super::machine;
 use super::results::{self, Row};
@@ -22,6 +23,9 @@ pub struct ReportInput<'a> {
     pub threads: usize,
     /// The figures written.
     pub figures: &'a Figures,
+    /// The variance breakdown by scattering depth, per configuration (empty
+    /// without `[breakdown]`).
+    pub breakdowns: &'a [(String, DepthBreakdown)],
 }
 
 /// A budget value: an integer as such, otherwise 3 significant digits.
@@ -314,6 +318,7 @@ pub fn markdown(input: &ReportInput) -> String {
         }
         s.push('\n');
     }
+    breakdown_section(&mut s, input);
     let _ = writeln!(
         s,
         "## Definitions\n\n\
@@ -346,4 +351,70 @@ mod tests {
         assert_eq!(sig3(f64::INFINITY), "inf");
         assert_eq!(sig3(0.0), "0");
     }
+}
+
+/// The variance breakdown by scattering depth ([`super::breakdown`]).
+fn breakdown_section(s: &mut String, input: &ReportInput) {
+    let Some((_, first)) = input.breakdowns.first() else {
+        return;
+    };
+    let d = &input.study.desc;
+    let label = |name: &str| {
+        d.configurations
+            .iter()
+            .find(|c| c.name == name)
+            .map_or(name.to_string(), |c| c.label().to_string())
+    };
+    let header = |s: &mut String| {
+        s.push_str("| configuration |");
+        for b in BUCKET_NAMES {
+            let _ = write!(s, " {b} |");
+        }
+        s.push_str("\n|---|");
+        for _ in 0..BUCKETS {
+            s.push_str("---:|");
+        }
+        s.push('\n');
+    };
+    let _ = writeln!(
+        s,
+        "## Variance by scattering depth\n\n\
+         Each sample's estimate `L` split by the number of real scattering events of the path that \
+         made each contribution (0: emission seen directly; `d`: next-event estimate at the d-th \
+         vertex or emission found after d events), from a separate pass of {} spp per \
+         configuration with the study's seed (`breakdown.csv`). **Share of the variance**: \
+         `sum Cov(L_d, L) / sum Var(L)` over pixels and channels; the shares add up to 1, and a \
+         negative share means that depth's contributions anticorrelate with the others'.\n",
+        first.spp
+    );
+    header(s);
+    for (name, b) in input.breakdowns {
+        let _ = write!(s, "| {} |", label(name));
+        for v in b.variance_share() {
+            let _ = write!(s, " {:.3} |", v);
+        }
+        s.push('\n');
+    }
+    let _ = writeln!(
+        s,
+        "\nShare of the mean radiance by depth, and the variance of one sample summed over pixels \
+         and channels (all depths):\n"
+    );
+    s.push_str("| configuration |");
+    for b in BUCKET_NAMES {
+        let _ = write!(s, " {b} |");
+    }
+    s.push_str(" Var(L) |\n|---|");
+    for _ in 0..=BUCKETS {
+        s.push_str("---:|");
+    }
+    s.push('\n');
+    for (name, b) in input.breakdowns {
+        let _ = write!(s, "| {} |", label(name));
+        for v in b.mean_share() {
+            let _ = write!(s, " {:.3} |", v);
+        }
+        let _ = writeln!(s, " {} |", sig3(b.total_variance));
+    }
+    s.push('\n');
 }

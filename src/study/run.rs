@@ -24,6 +24,7 @@
 //! measures the time per sample per pixel; each point then renders
 //! `round(time / time_per_spp)` spp (at least 1) and records its real time.
 
+use super::breakdown::{self, DepthBreakdown};
 use super::desc::{self, BudgetKind, ConfigDesc, EstimatorDesc, ReferenceDesc, StudyDesc};
 use super::machine;
 use super::metrics;
@@ -742,6 +743,9 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
     );
     results::save(out, &rows)?;
 
+    // Variance by scattering depth (study-only pass).
+    let breakdowns = breakdowns(study, out, &bar)?;
+
     // Figures and report.
     bar.message("figures".into());
     let figures = figures(study, out, &rows, &reference, &bar)?;
@@ -753,6 +757,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         reference_time_s: reference.render_time_s,
         threads,
         figures: &figures,
+        breakdowns: &breakdowns,
     };
     output::write_atomic(&out.join("report.md"), report::markdown(&info).as_bytes())?;
     if !quiet {
@@ -768,6 +773,28 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool) -> Result<StudyRun> {
         measured,
         skipped,
     })
+}
+
+/// The variance breakdown of every Monte Carlo configuration at
+/// `breakdown.spp` with the study's seed, written to `breakdown.csv`; empty
+/// when the study has no `[breakdown]`.
+fn breakdowns(study: &Study, out: &Path, bar: &Bar) -> Result<Vec<(String, DepthBreakdown)>> {
+    let d = &study.desc;
+    let Some(spp) = d.breakdown.spp else {
+        return Ok(Vec::new());
+    };
+    let mut list = Vec::new();
+    for (ci, c) in d.configurations.iter().enumerate() {
+        let mut scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
+        scene.settings.spp = spp;
+        scene.settings.seed = d.budget.seed;
+        bar.message(format!("{} depth breakdown", c.name));
+        if let Some(b) = breakdown::measure(&scene, spp) {
+            list.push((c.name.clone(), b));
+        }
+    }
+    output::write_atomic(&out.join("breakdown.csv"), breakdown::csv(&list).as_bytes())?;
+    Ok(list)
 }
 
 fn sort_rows(rows: &mut [Row], names: &[String]) {
