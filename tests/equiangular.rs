@@ -348,6 +348,10 @@ fn multiple_scattering_matches_transmittance_sampling() {
             let z = z_test(&test.image, &reference.image, ALPHA, 0.0);
             report(&format!("multiple {name} {mode}"), &z);
             assert!(z.passed, "{name} {mode}: {z:?}");
+            // The whole image: sensitive to a small bias spread over it.
+            let zi = image_z(&test.image, &reference.image, 0.0);
+            eprintln!("  whole image z = {zi:.2} (threshold {:.2})", image_z_threshold(4));
+            assert!(zi.abs() <= image_z_threshold(4), "{name} {mode}: image z {zi}");
         }
     }
 }

@@ -114,7 +114,11 @@ fn worst_weight_sum(wrong: bool) -> f64 {
                 let t = nsmis::transmittance(est, &medium, &ray(), 0.0, 5.0, &mut s, &mut stats);
                 let m = stats.density_lookups as i32;
                 let want_uni = c * pn.max(Rgb::ZERO).powf(m as f32);
-                assert!(close(t.uni, want_uni, 1e-4), "{est:?} uni {} vs {want_uni}", t.uni);
+                assert!(
+                    close(t.uni, want_uni, 1e-4),
+                    "{est:?} uni {} vs {want_uni}",
+                    t.uni
+                );
                 assert!(close(t.light, c, 1e-5), "{est:?} light {} vs {c}", t.light);
                 assert!(close(t.tr, c * pn.powf(m as f32), 1e-4));
             }
@@ -124,7 +128,13 @@ fn worst_weight_sum(wrong: bool) -> f64 {
                 }
                 for i in 0..400 {
                     let u = s.next_f32() * 3.0;
-                    let hero = if u < r.x { 0 } else if u < r.x + r.y { 1 } else { 2 };
+                    let hero = if u < r.x {
+                        0
+                    } else if u < r.x + r.y {
+                        1
+                    } else {
+                        2
+                    };
                     let mut stats = MediumStats::default();
                     let (ff, light_ratio) = sample_free_flight_nsmis(
                         est,
@@ -144,9 +154,17 @@ fn worst_weight_sum(wrong: bool) -> f64 {
                     // the hero's, and the light strategy's.
                     let uni_k = c * pn.powf(n as f32);
                     let q = uni_k[hero];
-                    assert!(close(pdf_ratio, uni_k / q, 1e-3), "{est:?} ratio {pdf_ratio} vs {}", uni_k / q);
+                    assert!(
+                        close(pdf_ratio, uni_k / q, 1e-3),
+                        "{est:?} ratio {pdf_ratio} vs {}",
+                        uni_k / q
+                    );
                     assert!(close(weight, pdf_ratio, 1e-5));
-                    assert!(close(light_ratio, c / q, 1e-3), "{est:?} light {light_ratio} vs {}", c / q);
+                    assert!(
+                        close(light_ratio, c / q, 1e-3),
+                        "{est:?} light {light_ratio} vs {}",
+                        c / q
+                    );
                     // The same path seen by both strategies.
                     let p_light = 0.2 + 3.0 * s.next_f32();
                     let p_scatter = 0.05 + 2.0 * s.next_f32();
@@ -156,7 +174,10 @@ fn worst_weight_sum(wrong: bool) -> f64 {
                         uni: uni_k,
                     };
                     let w_nee = nee_weight(*r, p_light, p_scatter, false, &tracked);
-                    let mut path = PathThroughput { beta: Rgb::ONE, r: *r };
+                    let mut path = PathThroughput {
+                        beta: Rgb::ONE,
+                        r: *r,
+                    };
                     let mut r_l = LightRatio::at_vertex(path.r, p_scatter);
                     assert!(path.add_flight_with_light(weight, pdf_ratio, light_ratio, &mut r_l));
                     let w_uni = if wrong {
@@ -202,16 +223,34 @@ fn thin_grid(sigma_s: &str) -> String {
 fn single_scattering_matches_raymarch() {
     let mut worst = 0.0f64;
     for (name, medium, ffs) in [
-        ("thin grid", thin_grid("0.5"), &["delta", "decomposition"][..]),
+        (
+            "thin grid",
+            thin_grid("0.5"),
+            &["delta", "decomposition"][..],
+        ),
         // Optical depth about 3 under a majorant about 1.7 times the mean:
         // the null probabilities are far from 1 and decide the weights.
         (
             "loose grid",
-            grid(2.5, "0.1", "0.9", "{ type = \"isotropic\" }", "{ type = \"global\" }"),
+            grid(
+                2.5,
+                "0.1",
+                "0.9",
+                "{ type = \"isotropic\" }",
+                "{ type = \"global\" }",
+            ),
             &["delta", "decomposition"][..],
         ),
-        ("thin homogeneous", homogeneous("0.05", "0.3", PHASE), &["delta"][..]),
-        ("chromatic thin grid", thin_grid("[0.2, 0.5, 1.1]"), &["delta", "decomposition"][..]),
+        (
+            "thin homogeneous",
+            homogeneous("0.05", "0.3", PHASE),
+            &["delta"][..],
+        ),
+        (
+            "chromatic thin grid",
+            thin_grid("[0.2, 0.5, 1.1]"),
+            &["delta", "decomposition"][..],
+        ),
     ] {
         for light in ["area", "area+environment", "environment"] {
             let text = box_scene(&medium, light, 384, "");
@@ -228,8 +267,14 @@ fn single_scattering_matches_raymarch() {
                 worst = worst.max(z.worst_z.abs());
                 assert!(z.passed, "{name} {light} {ff}: {z:?}");
                 let zi = image_z(&out.image, &reference.image, fl);
-                eprintln!("  whole image z = {zi:.2} (threshold {:.2})", image_z_threshold(IMAGE_TESTS));
-                assert!(zi.abs() <= image_z_threshold(IMAGE_TESTS), "{name} {light} {ff}: image z {zi}");
+                eprintln!(
+                    "  whole image z = {zi:.2} (threshold {:.2})",
+                    image_z_threshold(IMAGE_TESTS)
+                );
+                assert!(
+                    zi.abs() <= image_z_threshold(IMAGE_TESTS),
+                    "{name} {light} {ff}: image z {zi}"
+                );
             }
         }
     }
@@ -240,13 +285,34 @@ fn single_scattering_matches_raymarch() {
 fn multiple_scattering_matches_direction_only_mis() {
     for (name, medium, ff, distance) in [
         ("thin grid", thin_grid("0.5"), "delta", "transmittance"),
-        ("thin grid decomposition", thin_grid("0.5"), "decomposition", "transmittance"),
+        (
+            "thin grid decomposition",
+            thin_grid("0.5"),
+            "decomposition",
+            "transmittance",
+        ),
         ("thin grid equiangular", thin_grid("0.5"), "delta", "mis"),
-        ("chromatic grid", thin_grid("[0.4, 1.0, 2.2]"), "delta", "transmittance"),
-        ("chromatic homogeneous", homogeneous("0.1", "[0.5, 1.0, 2.0]", PHASE), "delta", "mis"),
+        (
+            "chromatic grid",
+            thin_grid("[0.4, 1.0, 2.2]"),
+            "delta",
+            "transmittance",
+        ),
+        (
+            "chromatic homogeneous",
+            homogeneous("0.1", "[0.5, 1.0, 2.0]", PHASE),
+            "delta",
+            "mis",
+        ),
     ] {
-        let text = box_scene(&medium, "area+environment", 512, "max_depth = \"unlimited\"\nrr_depth = 3");
-        let (_, reference) = common::render_str(&text, &mc("delta", "transmittance", "direction", false));
+        let text = box_scene(
+            &medium,
+            "area+environment",
+            512,
+            "max_depth = \"unlimited\"\nrr_depth = 3",
+        );
+        let (_, reference) =
+            common::render_str(&text, &mc("delta", "transmittance", "direction", false));
         let mut ov = mc(ff, distance, "null-scattering", false);
         ov.seed = Some(57);
         let (_, test) = common::render_str(&text, &ov);
@@ -254,7 +320,10 @@ fn multiple_scattering_matches_direction_only_mis() {
         report(&format!("multiple {name}"), &z);
         assert!(z.passed, "{name}: {z:?}");
         let zi = image_z(&test.image, &reference.image, 0.0);
-        eprintln!("  whole image z = {zi:.2} (threshold {:.2})", image_z_threshold(5));
+        eprintln!(
+            "  whole image z = {zi:.2} (threshold {:.2})",
+            image_z_threshold(5)
+        );
         assert!(zi.abs() <= image_z_threshold(5), "{name}: image z {zi}");
     }
 }
@@ -292,17 +361,30 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
     common::scene_from_str(&grey, &ov);
     // Unknown names are errors naming the key.
     for (key, ov) in [
-        ("render.nee_mis", Overrides { nee_mis: Some("power".into()), ..Default::default() }),
+        (
+            "render.nee_mis",
+            Overrides {
+                nee_mis: Some("power".into()),
+                ..Default::default()
+            },
+        ),
         (
             "render.distance_sampling",
-            Overrides { distance_sampling: Some("angular".into()), ..Default::default() },
+            Overrides {
+                distance_sampling: Some("angular".into()),
+                ..Default::default()
+            },
         ),
     ] {
-        let e = voltrace::scene::build::from_str(&grey, &common::scenes_dir(), std::path::Path::new("t.toml"), &ov)
-            .err()
-            .expect("must be rejected")
-            .to_string();
+        let e = voltrace::scene::build::from_str(
+            &grey,
+            &common::scenes_dir(),
+            std::path::Path::new("t.toml"),
+            &ov,
+        )
+        .err()
+        .expect("must be rejected")
+        .to_string();
         assert!(e.contains(key), "{e}");
     }
 }
-

@@ -199,7 +199,13 @@ pub fn image_z(test: &Image, reference: &Image, floor: f64) -> f64 {
             v += test.variance[i][c] as f64 + reference.variance[i][c] as f64 + floor * floor;
         }
     }
-    if v > 0.0 { d / v.sqrt() } else if d == 0.0 { 0.0 } else { f64::INFINITY }
+    if v > 0.0 {
+        d / v.sqrt()
+    } else if d == 0.0 {
+        0.0
+    } else {
+        f64::INFINITY
+    }
 }
 
 /// Two-sided threshold for `n` whole-image z-scores at family-wise `ALPHA`.
