@@ -157,7 +157,7 @@ fn worst_weight_sum(skew: Option<Rgb>) -> f64 {
         let hero = (s.next_f32() * 3.0) as usize % 3;
         let t_tr = -(1.0 - s.next_f32()).ln() / h.sigma_t()[hero];
         for t in [eq.sample(s.next_f32()), t_tr] {
-            if !(t < t_end) {
+            if t.is_nan() || t >= t_end {
                 continue;
             }
             for mode in [DistanceSampling::Mis, DistanceSampling::Equiangular] {
@@ -350,8 +350,14 @@ fn multiple_scattering_matches_transmittance_sampling() {
             assert!(z.passed, "{name} {mode}: {z:?}");
             // The whole image: sensitive to a small bias spread over it.
             let zi = image_z(&test.image, &reference.image, 0.0);
-            eprintln!("  whole image z = {zi:.2} (threshold {:.2})", image_z_threshold(4));
-            assert!(zi.abs() <= image_z_threshold(4), "{name} {mode}: image z {zi}");
+            eprintln!(
+                "  whole image z = {zi:.2} (threshold {:.2})",
+                image_z_threshold(4)
+            );
+            assert!(
+                zi.abs() <= image_z_threshold(4),
+                "{name} {mode}: image z {zi}"
+            );
         }
     }
 }

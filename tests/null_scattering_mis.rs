@@ -350,8 +350,8 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
             std::path::Path::new("t.toml"),
             &ov,
         )
-        .err()
-        .expect("must be rejected")
+        .map(|_| ())
+        .expect_err("must be rejected")
         .to_string();
         assert!(e.contains("render.nee_mis") && e.contains(needle), "{e}");
     }
@@ -382,8 +382,8 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
             std::path::Path::new("t.toml"),
             &ov,
         )
-        .err()
-        .expect("must be rejected")
+        .map(|_| ())
+        .expect_err("must be rejected")
         .to_string();
         assert!(e.contains(key), "{e}");
     }

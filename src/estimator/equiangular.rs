@@ -27,6 +27,10 @@
 //! `atan2(h, a)` for an infinite segment; the CDF likewise. `h = 0` (the
 //! point on the ray's line) has no density: [`Equiangular::new`] returns
 //! `None`, and the integrator falls back to its other strategy.
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
+)]
 
 use crate::math::{Ray, Vec3};
 

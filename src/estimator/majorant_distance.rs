@@ -12,6 +12,10 @@
 //! 2012 and Novak et al. 2018, section 7: distance sampling over a
 //! majorant, the transmittance left to an unbiased estimator as a weight).
 //! `sigma_maj` is the max-channel majorant in 1/scene-units.
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
+)]
 
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
 

@@ -58,6 +58,10 @@
 //! pdf; the light-vs-phase direction MIS at `x(t)` is unchanged (the
 //! continuation of the path's real collision keeps the complementary weight,
 //! which does not depend on where the next-event estimate was taken).
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
+)]
 
 use super::Counters;
 use super::nsmis::nee_weight;

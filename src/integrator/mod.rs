@@ -5,6 +5,7 @@
 pub mod inscatter;
 pub mod nsmis;
 pub mod raymarch;
+pub mod raymarch_error;
 pub mod transport;
 pub mod volpath;
 
@@ -85,10 +86,13 @@ impl QuadratureRule {
     }
 }
 
+/// Default of [`RayMarchSettings::max_steps`].
+pub const DEFAULT_MAX_STEPS: u32 = 1_000_000;
+
 /// Settings of the deterministic ray marcher.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RayMarchSettings {
-    /// Step along camera rays (scene units).
+    /// Step along camera rays (scene units, finite, > 0).
     pub step: f32,
     /// Quadrature rule.
     pub rule: QuadratureRule,
@@ -101,8 +105,19 @@ pub struct RayMarchSettings {
     pub light_points: u32,
     /// Directions integrating the environment light.
     pub environment_directions: u32,
-    /// Cut camera rays where transmittance falls below this.
+    /// Cut camera rays where transmittance falls below this (may be 0: the
+    /// march is bounded by the scene bounds and `max_steps` anyway).
     pub cutoff_transmittance: f32,
+    /// Most steps one camera ray may take (plus one per medium segment);
+    /// scenes whose bounds would need more at `step` are refused at load.
+    pub max_steps: u32,
+    /// Estimate the quadrature error with a coarse companion render
+    /// ([`raymarch_error`]).
+    pub error_estimate: bool,
+    /// The box around all triangles, point lights and bounded media, which
+    /// bounds the march in an unbounded medium; filled in at load by
+    /// [`raymarch::resolve`] (`None` for an empty scene).
+    pub scene_bounds: Option<(crate::math::Vec3, crate::math::Vec3)>,
 }
 
 /// Everything that says how to render.
@@ -139,6 +154,9 @@ pub struct RenderSettings {
     pub preview_exposure: f32,
     /// Ray-marcher settings.
     pub raymarch: RayMarchSettings,
+    /// `render.time_limit`, seconds (the `--time-limit` flag overrides it).
+    /// Does not change the image, only how many samples it gets.
+    pub time_limit_s: Option<f64>,
 }
 
 impl RenderSettings {
@@ -149,7 +167,8 @@ impl RenderSettings {
 }
 
 /// Counters kept per thread and merged at the end of a render.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
 pub struct Counters {
     /// Camera paths traced.
     pub paths: u64,
@@ -162,7 +181,12 @@ pub struct Counters {
     /// safety net behind Russian roulette); reported in the summary when
     /// non-zero.
     pub depth_capped_paths: u64,
-    /// Per-medium estimator counters, indexed like `Scene::media`.
+    /// Steps taken along camera rays by the ray marcher (its tails beyond
+    /// the scene bounds included).
+    pub march_steps: u64,
+    /// Per-medium estimator counters, indexed like `Scene::media` (stored
+    /// apart, with names, in part files: `render::part::CounterMeta`).
+    #[serde(skip)]
     pub media: Vec<MediumStats>,
 }
 
@@ -174,6 +198,7 @@ impl Counters {
             rays: 0,
             stuck_paths: 0,
             depth_capped_paths: 0,
+            march_steps: 0,
             media: vec![MediumStats::default(); n_media],
         }
     }
@@ -184,6 +209,7 @@ impl Counters {
         self.rays += other.rays;
         self.stuck_paths += other.stuck_paths;
         self.depth_capped_paths += other.depth_capped_paths;
+        self.march_steps += other.march_steps;
         for (a, b) in self.media.iter_mut().zip(&other.media) {
             a.merge(b);
         }

@@ -50,6 +50,10 @@
 //! null probabilities are near 1 and the continuation takes a large share of
 //! lights seen through the medium; through a homogeneous medium (`N = 1`) the
 //! weights reduce to the balance heuristic on the direction pdfs.
+#![allow(
+    clippy::neg_cmp_op_on_partial_ord,
+    reason = "negated comparisons are NaN-safe: `!(a < b)` also rejects NaN"
+)]
 
 use crate::estimator::nsmis::TrackedTransmittance;
 use crate::math::Rgb;

@@ -111,7 +111,6 @@ use super::inscatter::{self, DirectionWeight, DistanceSampling};
 use super::nsmis::{LightRatio, NeeMis, unidirectional_weight};
 use super::transport::{ShadowEstimate, direct_light, emission_weight, pick_light, sample_nee};
 use crate::estimator::{self, FreeFlight, PathChannels};
-use crate::geometry::offset_ray_origin;
 use crate::math::{Ray, Rgb, max_component};
 use crate::medium::Medium;
 use crate::sampling::Sampler;
@@ -569,7 +568,7 @@ pub fn radiance_split<S: RadianceSink>(
             if use_media {
                 medium = scene.medium_after(&h, ray.d, medium);
             }
-            ray = Ray::new(offset_ray_origin(h.p, h.ng, ray.d), ray.d);
+            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;
         }
 
@@ -600,7 +599,7 @@ pub fn radiance_split<S: RadianceSink>(
             weighted_nee(
                 scene,
                 h.p,
-                Some(h.ng),
+                Some(&h),
                 medium,
                 use_media,
                 eval,
@@ -612,7 +611,7 @@ pub fn radiance_split<S: RadianceSink>(
             direct_light(
                 scene,
                 h.p,
-                Some(h.ng),
+                Some(&h),
                 medium,
                 use_media,
                 eval,
@@ -635,7 +634,7 @@ pub fn radiance_split<S: RadianceSink>(
             r_l = LightRatio::at_vertex(path.r, bs.pdf);
         }
         prev_p = h.p;
-        ray = Ray::new(offset_ray_origin(h.p, h.ng, bs.d_out), bs.d_out);
+        ray = Ray::new(h.spawn_origin(bs.d_out), bs.d_out);
         if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
             break;
         }
@@ -650,7 +649,7 @@ pub fn radiance_split<S: RadianceSink>(
 fn weighted_nee(
     scene: &Scene,
     p: crate::math::Vec3,
-    ng: Option<crate::math::Vec3>,
+    surface: Option<&crate::geometry::SurfaceHit>,
     medium: Option<u32>,
     use_media: bool,
     eval: impl Fn(crate::math::Vec3) -> (Rgb, f32),
@@ -664,7 +663,7 @@ fn weighted_nee(
     match sample_nee(
         scene,
         p,
-        ng,
+        surface,
         medium,
         use_media,
         &pick,

@@ -280,10 +280,10 @@ intensity = 1.0
         ] {
             let mut scene = fog(depth);
             let b = measure(&scene, 16).unwrap();
-            for k in 0..BUCKETS {
+            for (k, filled) in filled.iter().enumerate() {
                 assert_eq!(
                     b.mean[k] != 0.0,
-                    filled[k],
+                    *filled,
                     "max_depth {depth}: bucket {k}: {b:?}"
                 );
             }

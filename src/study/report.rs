@@ -337,22 +337,6 @@ pub fn markdown(input: &ReportInput) -> String {
     s
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn three_significant_digits() {
-        assert_eq!(sig3(1234.5), "1234");
-        assert_eq!(sig3(12.345), "12.3");
-        assert_eq!(sig3(0.012345), "0.0123");
-        assert_eq!(sig3(1.2345e-5), "1.23e-5");
-        assert_eq!(sig3(f64::NAN), "-");
-        assert_eq!(sig3(f64::INFINITY), "inf");
-        assert_eq!(sig3(0.0), "0");
-    }
-}
-
 /// The variance breakdown by scattering depth ([`super::breakdown`]).
 fn breakdown_section(s: &mut String, input: &ReportInput) {
     let Some((_, first)) = input.breakdowns.first() else {
@@ -417,4 +401,20 @@ fn breakdown_section(s: &mut String, input: &ReportInput) {
         let _ = writeln!(s, " {} |", sig3(b.total_variance));
     }
     s.push('\n');
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn three_significant_digits() {
+        assert_eq!(sig3(1234.5), "1234");
+        assert_eq!(sig3(12.345), "12.3");
+        assert_eq!(sig3(0.012345), "0.0123");
+        assert_eq!(sig3(1.2345e-5), "1.23e-5");
+        assert_eq!(sig3(f64::NAN), "-");
+        assert_eq!(sig3(f64::INFINITY), "inf");
+        assert_eq!(sig3(0.0), "0");
+    }
 }
