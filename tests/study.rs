@@ -344,3 +344,46 @@ fn bad_study_files_name_the_file_and_key() {
         assert!(e.contains("tiny.toml") && e.contains(key), "case {i}: {e}");
     }
 }
+
+/// `[breakdown]`: `breakdown.csv` has one row per Monte Carlo configuration
+/// and depth bucket, the variance shares
+/// of each configuration add up to 1, single scattering has nothing at
+/// depth 2 or 3+ and nothing at depth 0 (a point light is never seen), and
+/// the report has the section.
+#[test]
+fn a_breakdown_pass_writes_shares_by_depth() {
+    let study = STUDY.replace("[metrics]", "[breakdown]\nspp = 8\n\n[metrics]");
+    let f = setup("breakdown", &study);
+    let out = f.parent().unwrap().join("out");
+    run_quiet(&f, &out);
+    let csv = std::fs::read_to_string(out.join("breakdown.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let (cfg, ev, share, mean) = (
+        col("config"),
+        col("scattering_events"),
+        col("variance_share"),
+        col("mean_share"),
+    );
+    let rows: Vec<Vec<String>> = lines
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect();
+    assert_eq!(rows.len(), 8, "{csv}");
+    for name in ["ratio", "march-coarse"] {
+        let mine: Vec<&Vec<String>> = rows.iter().filter(|r| r[cfg] == name).collect();
+        assert_eq!(mine.len(), 4, "{csv}");
+        let total: f64 = mine.iter().map(|r| r[share].parse::<f64>().unwrap()).sum();
+        assert!((total - 1.0).abs() < 1e-9, "{name}: {total}");
+        for r in &mine {
+            let m: f64 = r[mean].parse().unwrap();
+            let want_nonzero = r[ev] == "1";
+            assert_eq!(m != 0.0, want_nonzero, "{name}: {r:?}");
+        }
+    }
+    let report = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        report.contains("## Variance by scattering depth"),
+        "{report}"
+    );
+}
