@@ -89,6 +89,21 @@ pub fn transmittance(
     stats: &mut MediumStats,
 ) -> TrackedTransmittance {
     stats.transmittance_estimates += 1;
+    // The query rules of [`super::transmittance`] ([`super::query`]).
+    let (ray, t_min, t_max) = match super::query::Query::new(ray, t_min, t_max) {
+        super::query::Query::Segment {
+            ray, t_min, t_max, ..
+        } => (ray, t_min, t_max),
+        super::query::Query::Empty => return TrackedTransmittance::CLEAR,
+        super::query::Query::Invalid => {
+            return TrackedTransmittance {
+                tr: Rgb::ZERO,
+                light: Rgb::ONE,
+                uni: Rgb::ZERO,
+            };
+        }
+    };
+    let ray = &ray;
     match medium {
         Medium::Homogeneous(h) => {
             let t = closed_form::transmittance(h, t_min, t_max);
