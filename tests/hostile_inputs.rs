@@ -332,7 +332,10 @@ fn cases() -> Vec<Case> {
         case(
             "unknown free flight",
             Replace("seed = 3", "free_flight = \"magic\""),
-            &["render.free_flight = \"magic\"", "delta or spectral"],
+            &[
+                "render.free_flight = \"magic\"",
+                "delta, spectral or decomposition",
+            ],
         ),
         case(
             "unknown transmittance",
@@ -1731,7 +1734,7 @@ fn bad_flags_are_reported_as_flags() {
         (&["--integrator", "bdpt"], &["--integrator bdpt", "volpath"]),
         (
             &["--free-flight", "magic"],
-            &["--free-flight magic", "delta or spectral"],
+            &["--free-flight magic", "delta, spectral or decomposition"],
         ),
         (
             &["--transmittance", "magic"],

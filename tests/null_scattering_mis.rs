@@ -359,17 +359,17 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
     let grey = box_scene(&thin_grid("0.5"), "area", 4, "");
     let ov = mc("spectral", "equiangular", "null-scattering", false);
     common::scene_from_str(&grey, &ov);
-    // Unknown names are errors naming the key.
+    // Unknown names given as flags (overrides) are errors naming the flag.
     for (key, ov) in [
         (
-            "render.nee_mis",
+            "--nee-mis",
             Overrides {
                 nee_mis: Some("power".into()),
                 ..Default::default()
             },
         ),
         (
-            "render.distance_sampling",
+            "--distance-sampling",
             Overrides {
                 distance_sampling: Some("angular".into()),
                 ..Default::default()

@@ -80,7 +80,7 @@ impl Overrides {
             }
         }
         type Known<'a> = &'a dyn Fn(&str) -> bool;
-        let names: [(&str, Option<&str>, Known, &str); 4] = [
+        let names: [(&str, Option<&str>, Known, &str); 6] = [
             (
                 "--integrator",
                 self.integrator.as_deref(),
@@ -91,7 +91,7 @@ impl Overrides {
                 "--free-flight",
                 self.free_flight.as_deref(),
                 &|n| FreeFlightEstimator::from_name(n).is_some(),
-                "delta or spectral",
+                "delta, spectral or decomposition",
             ),
             (
                 "--transmittance",
@@ -104,6 +104,18 @@ impl Overrides {
                 self.raymarch_rule.as_deref(),
                 &|n| QuadratureRule::from_name(n).is_some(),
                 "left, midpoint or trapezoid",
+            ),
+            (
+                "--distance-sampling",
+                self.distance_sampling.as_deref(),
+                &|n| DistanceSampling::from_name(n).is_some(),
+                "transmittance, equiangular or mis",
+            ),
+            (
+                "--nee-mis",
+                self.nee_mis.as_deref(),
+                &|n| NeeMis::from_name(n).is_some(),
+                "direction or null-scattering",
             ),
         ];
         for (flag, value, known, accepted) in names {
