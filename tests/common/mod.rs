@@ -55,7 +55,13 @@ pub fn smooth_grid() -> PathBuf {
             }
         }
     }
-    let tmp = path.with_extension(format!("tmp{}", std::process::id()));
+    // Unique per process and thread: tests of one binary run in parallel
+    // threads and may all build the grid at once.
+    let tmp = path.with_extension(format!(
+        "tmp{}-{:?}",
+        std::process::id(),
+        std::thread::current().id()
+    ));
     voltrace::medium::write_vol(&tmp, [n; 3], 1, glam::Vec3::ZERO, glam::Vec3::ONE, &data)
         .expect("write grid");
     std::fs::rename(&tmp, &path).expect("rename grid");
