@@ -12,7 +12,8 @@ use crate::error::{Error, KeyError, Result};
 use crate::estimator::{FreeFlightEstimator, ResidualControl, TransmittanceEstimator};
 use crate::geometry::{self, Geometry, Mesh, Transform, shapes};
 use crate::integrator::{
-    IntegratorKind, QuadratureRule, RayMarchSettings, RenderSettings, raymarch,
+    DistanceSampling, IntegratorKind, NeeMis, QuadratureRule, RayMarchSettings, RenderSettings,
+    raymarch,
 };
 use crate::light::{AreaLight, Light};
 use crate::material::Material;
@@ -36,6 +37,10 @@ pub struct Overrides {
     pub free_flight: Option<String>,
     /// `--transmittance`.
     pub transmittance: Option<String>,
+    /// `--distance-sampling`.
+    pub distance_sampling: Option<String>,
+    /// `--nee-mis`.
+    pub nee_mis: Option<String>,
     /// `--march-step`.
     pub march_step: Option<f64>,
     /// `--single-scattering`.
@@ -75,7 +80,7 @@ impl Overrides {
             }
         }
         type Known<'a> = &'a dyn Fn(&str) -> bool;
-        let names: [(&str, Option<&str>, Known, &str); 4] = [
+        let names: [(&str, Option<&str>, Known, &str); 6] = [
             (
                 "--integrator",
                 self.integrator.as_deref(),
@@ -86,7 +91,7 @@ impl Overrides {
                 "--free-flight",
                 self.free_flight.as_deref(),
                 &|n| FreeFlightEstimator::from_name(n).is_some(),
-                "delta or spectral",
+                "delta, spectral or decomposition",
             ),
             (
                 "--transmittance",
@@ -99,6 +104,18 @@ impl Overrides {
                 self.raymarch_rule.as_deref(),
                 &|n| QuadratureRule::from_name(n).is_some(),
                 "left, midpoint or trapezoid",
+            ),
+            (
+                "--distance-sampling",
+                self.distance_sampling.as_deref(),
+                &|n| DistanceSampling::from_name(n).is_some(),
+                "transmittance, equiangular or mis",
+            ),
+            (
+                "--nee-mis",
+                self.nee_mis.as_deref(),
+                &|n| NeeMis::from_name(n).is_some(),
+                "direction or null-scattering",
             ),
         ];
         for (flag, value, known, accepted) in names {
@@ -270,7 +287,26 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
         KeyError::new(
             "render.free_flight",
             ff_name,
-            "unknown free-flight estimator (expected delta or spectral)",
+            "unknown free-flight estimator (expected delta, spectral or decomposition)",
+        )
+    })?;
+    let ds_name = ov
+        .distance_sampling
+        .as_deref()
+        .unwrap_or(&r.distance_sampling);
+    let distance_sampling = DistanceSampling::from_name(ds_name).ok_or_else(|| {
+        KeyError::new(
+            "render.distance_sampling",
+            ds_name,
+            "expected transmittance, equiangular or mis",
+        )
+    })?;
+    let nm_name = ov.nee_mis.as_deref().unwrap_or(&r.nee_mis);
+    let nee_mis = NeeMis::from_name(nm_name).ok_or_else(|| {
+        KeyError::new(
+            "render.nee_mis",
+            nm_name,
+            "expected direction or null-scattering",
         )
     })?;
     let march_step = positive("render.march_step", ov.march_step.unwrap_or(r.march_step))?;
@@ -340,6 +376,8 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
         integrator,
         free_flight,
         transmittance,
+        distance_sampling,
+        nee_mis,
         jitter: r.jitter,
         preview_exposure: exposure,
         raymarch: RayMarchSettings {
@@ -788,7 +826,55 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         warnings: Vec::new(),
     };
     check_camera_medium(&scene)?;
+    check_null_scattering(&scene)?;
     Ok(scene)
+}
+
+/// Null-scattering MIS needs shadow rays that can evaluate the
+/// unidirectional strategy's pdf of their own tentative collisions: not
+/// possible for spectral tracking in a chromatic heterogeneous medium (its
+/// collision probabilities depend on the path's history), nor, together with
+/// equiangular distance sampling, for the hero channel's pdf ratios at an
+/// equiangular point of a chromatic heterogeneous medium (they depend on the
+/// null collisions delta tracking would have taken).
+fn check_null_scattering(scene: &Scene) -> Result<(), KeyError> {
+    let s = &scene.settings;
+    if s.nee_mis != NeeMis::NullScattering {
+        return Ok(());
+    }
+    let chromatic_het = scene
+        .media
+        .iter()
+        .position(|m| !m.is_homogeneous() && m.is_chromatic());
+    let Some(i) = chromatic_het else {
+        return Ok(());
+    };
+    let name = &scene.medium_names[i];
+    if s.free_flight == FreeFlightEstimator::SpectralTracking {
+        return Err(KeyError::new(
+            "render.nee_mis",
+            "null-scattering",
+            format!(
+                "needs free_flight = \"delta\" or \"decomposition\" with the chromatic \
+                 heterogeneous medium {name:?} (spectral tracking's collision probabilities \
+                 depend on the path history, which a shadow ray cannot reproduce)"
+            ),
+        ));
+    }
+    if s.distance_sampling != DistanceSampling::Transmittance {
+        return Err(KeyError::new(
+            "render.nee_mis",
+            "null-scattering",
+            format!(
+                "cannot be combined with distance_sampling = {:?} in the chromatic \
+                 heterogeneous medium {name:?} (the hero channel's pdf ratios at an \
+                 equiangular point are not defined); use grey media or \
+                 distance_sampling = \"transmittance\"",
+                s.distance_sampling.name()
+            ),
+        ));
+    }
+    Ok(())
 }
 
 fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {

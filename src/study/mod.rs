@@ -27,10 +27,12 @@
 //! - [`figures`]: what the report shows, drawn with [`plot`] (convergence
 //!   plots, efficiency bars, false-colour images);
 //! - [`report`]: writes `report.md`;
+//! - [`breakdown`]: the variance breakdown by scattering depth;
 //! - [`compare`]: the `compare` command.
 //!
 //! The study format and outputs are documented in `docs/STUDY.md`.
 
+pub mod breakdown;
 pub mod compare;
 pub mod desc;
 pub mod figures;

@@ -24,6 +24,7 @@
 //! measures the time per sample per pixel; each point then renders
 //! `round(time / time_per_spp)` spp (at least 1) and records its real time.
 
+use super::breakdown::{self, DepthBreakdown};
 use super::desc::BudgetKind;
 use super::figures::figures;
 use super::measure::{Bar, cache_path, pixels_samples, render_measured, write_cache};
@@ -423,6 +424,9 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     );
     results::save(out, &rows)?;
 
+    // Variance by scattering depth (study-only pass).
+    let breakdowns = breakdowns(study, out, &bar)?;
+
     // Figures and report.
     bar.message("figures".into());
     let figures = figures(study, out, &rows, &reference, &bar)?;
@@ -434,6 +438,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
         reference_time_s: reference.render_time_s,
         threads,
         figures: &figures,
+        breakdowns: &breakdowns,
     };
     output::write_atomic(&out.join("report.md"), report::markdown(&info).as_bytes())?;
     if !quiet {
@@ -449,6 +454,28 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
         measured,
         skipped,
     })
+}
+
+/// The variance breakdown of every Monte Carlo configuration at
+/// `breakdown.spp` with the study's seed, written to `breakdown.csv`; empty
+/// when the study has no `[breakdown]`.
+fn breakdowns(study: &Study, out: &Path, bar: &Bar) -> Result<Vec<(String, DepthBreakdown)>> {
+    let d = &study.desc;
+    let Some(spp) = d.breakdown.spp else {
+        return Ok(Vec::new());
+    };
+    let mut list = Vec::new();
+    for (ci, c) in d.configurations.iter().enumerate() {
+        let mut scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
+        scene.settings.spp = spp;
+        scene.settings.seed = d.budget.seed;
+        bar.message(format!("{} depth breakdown", c.name));
+        if let Some(b) = breakdown::measure(&scene, spp) {
+            list.push((c.name.clone(), b));
+        }
+    }
+    output::write_atomic(&out.join("breakdown.csv"), breakdown::csv(&list).as_bytes())?;
+    Ok(list)
 }
 
 fn sort_rows(rows: &mut [Row], names: &[String]) {
