@@ -35,6 +35,7 @@
 //! a shadow ray ([`crate::integrator::transport`]).
 
 use super::tracking::track;
+use super::weight::RunningWeight;
 use super::{FreeFlightEstimator, MediumStats, closed_form};
 use crate::math::{Ray, Rgb};
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
@@ -143,31 +144,46 @@ pub fn ratio<D: DensityField>(
     let k_max = het.k_t_max();
     let grid = het.majorant();
     let (mut lookups, mut viol) = (0u64, 0u64);
-    let mut w = Rgb::ONE;
+    // The estimate in f64 with the stopping rule of [`super::weight`] (stop
+    // at 0, roulette below 2^-126), as [`super::ratio`]: in a dense medium
+    // an f32 product sticks at the smallest subnormal and walks the whole
+    // segment. The roulette leaves the strategies' pdfs (`u`) alone: it is a
+    // factor of the estimate with mean 1.
+    let mut w = RunningWeight::new(k_t);
     let mut u = Rgb::ONE;
-    track(
+    let stopped = track(
         grid,
         lr,
         ta,
         tb,
         |c| grid.max[c] * k_max,
         sampler,
-        |c, _| {
+        |c, s| {
+            if !w.survives(s) {
+                return Some(());
+            }
             let rho = field.density(c.p);
             lookups += 1;
             let f = Rgb::ONE - k_t * (rho / c.sigma_maj);
             if f.min_element() < 0.0 {
                 viol += 1;
             }
-            w *= f;
             u *= f.max(Rgb::ZERO);
-            if w == Rgb::ZERO { Some(()) } else { None }
+            if w.apply(rho as f64 / c.sigma_maj as f64) {
+                Some(())
+            } else {
+                None
+            }
         },
     );
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
     TrackedTransmittance {
-        tr: w,
+        tr: if stopped.is_some() {
+            Rgb::ZERO
+        } else {
+            w.value()
+        },
         light: Rgb::ONE,
         uni: u,
     }
@@ -190,25 +206,34 @@ pub fn residual_min<D: DensityField>(
     let grid = het.majorant();
     let tau_min = grid.integrate(&grid.min, lr.o, lr.d, ta, tb);
     let (mut lookups, mut viol) = (0u64, 0u64);
-    let mut w = Rgb::ONE;
+    // The residual estimate in f64 with the stopping rule of
+    // [`super::weight`]; it saturates at +-f32::MAX, so the product with an
+    // underflowed control is 0, never `inf * 0`.
+    let mut w = RunningWeight::new(k_t);
     let mut u = Rgb::ONE;
-    track(
+    let stopped = track(
         grid,
         lr,
         ta,
         tb,
         |c| (grid.max[c] - grid.min[c]).max(0.0) * k_max,
         sampler,
-        |c, _| {
+        |c, s| {
+            if !w.survives(s) {
+                return Some(());
+            }
             let rho = field.density(c.p);
             lookups += 1;
             let f = Rgb::ONE - k_t * ((rho - grid.min[c.cell]) / c.sigma_maj);
             if f.min_element() < 0.0 {
                 viol += 1;
             }
-            w *= f;
             u *= f.max(Rgb::ZERO);
-            if w == Rgb::ZERO { Some(()) } else { None }
+            if w.apply((rho - grid.min[c.cell]) as f64 / c.sigma_maj as f64) {
+                Some(())
+            } else {
+                None
+            }
         },
     );
     stats.density_lookups += lookups;
@@ -218,6 +243,11 @@ pub fn residual_min<D: DensityField>(
         (-(k_t.y as f64) * tau_min).exp() as f32,
         (-(k_t.z as f64) * tau_min).exp() as f32,
     );
+    let w = if stopped.is_some() {
+        Rgb::ZERO
+    } else {
+        w.value()
+    };
     TrackedTransmittance {
         tr: w * control,
         light: control,
