@@ -92,10 +92,7 @@ fn grey<D: DensityField, const LIGHT: bool>(
             }
         },
     );
-    stats.density_lookups += lookups;
-    stats.tentative_collisions += lookups;
-    stats.null_collisions += nulls;
-    stats.majorant_violations += viol;
+    stats.add_tracking_walk(lookups, nulls, viol);
     match hit {
         Some((t, rho)) => {
             stats.real_collisions += 1;
@@ -214,10 +211,7 @@ fn hero_flight<D: DensityField, const LIGHT: bool>(
             }
         },
     );
-    stats.density_lookups += lookups;
-    stats.tentative_collisions += lookups;
-    stats.null_collisions += nulls;
-    stats.majorant_violations += viol;
+    stats.add_tracking_walk(lookups, nulls, viol);
     match hit {
         Some((t, rho)) => {
             stats.real_collisions += 1;

@@ -128,10 +128,7 @@ pub fn free_flight<D: DensityField>(
             }
         },
     );
-    stats.density_lookups += lookups;
-    stats.tentative_collisions += lookups;
-    stats.null_collisions += nulls;
-    stats.majorant_violations += viol;
+    stats.add_tracking_walk(lookups, nulls, viol);
     match hit {
         Some(Some((t, rho))) => {
             stats.real_collisions += 1;

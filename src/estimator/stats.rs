@@ -36,6 +36,18 @@ pub struct MediumStats {
 }
 
 impl MediumStats {
+    /// Count one delta-tracking walk (grey, hero or spectral): `lookups`
+    /// tentative collisions, each a density lookup, of which `nulls` were
+    /// null and `violations` above the majorant (the real one, if any, is
+    /// counted by the caller).
+    #[inline]
+    pub fn add_tracking_walk(&mut self, lookups: u64, nulls: u64, violations: u64) {
+        self.density_lookups += lookups;
+        self.tentative_collisions += lookups;
+        self.null_collisions += nulls;
+        self.majorant_violations += violations;
+    }
+
     /// Add `other`'s counts to `self`.
     pub fn merge(&mut self, other: &MediumStats) {
         self.density_lookups += other.density_lookups;
