@@ -313,14 +313,21 @@ fn the_agreement_harness_rejects_a_wrong_medium_under_equiangular_sampling() {
     assert!(!z.passed, "{z:?}");
 }
 
-/// Known failure, under investigation (see docs/FREEFLIGHT.md, "Known
-/// problem"): over seeds 91-95 the whole-image z-scores have a consistent
-/// sign (homogeneous +1.7 to +3.4, grid -1.4 to -3.7), with and without the
-/// shadow-ray roulette, which points at a small bias of equiangular and MIS
-/// distance sampling in multiple scattering (single scattering agrees with
-/// the ray marcher). Run it with `--ignored`.
+/// Multiple scattering (unlimited depth) with equiangular and MIS distance
+/// sampling against transmittance sampling, per pixel and over the whole
+/// image.
+///
+/// This test was ignored for a while as a suspected bias: its whole-image
+/// z-scores had a consistent sign over seeds 91-95 (up to 3.7). Two harness
+/// faults explained it, not the estimator: `image_z` summed the three
+/// channels' variances as if independent, while in this grey scene they are
+/// the same number (z inflated by sqrt(3)); and every seed was compared with
+/// the same reference, whose own deviation is common to all of them (a
+/// transmittance-vs-transmittance run with another seed read up to 4.4 on
+/// the old statistic). At 8192 spp, 16x these samples, equiangular and MIS
+/// read within 1.5 corrected standard errors of three independent
+/// references (docs/FREEFLIGHT.md).
 #[test]
-#[ignore = "known problem: equiangular / MIS distance sampling in multiple scattering reads off by up to 3.7 whole-image standard errors with a consistent sign; docs/FREEFLIGHT.md"]
 fn multiple_scattering_matches_transmittance_sampling() {
     for (name, medium, light) in [
         (
@@ -367,6 +374,35 @@ fn multiple_scattering_matches_transmittance_sampling() {
             );
         }
     }
+}
+
+/// The whole-image statistic of [`multiple_scattering_matches_transmittance_sampling`]
+/// rejects a deliberately wrong input: the same comparison with the test
+/// scene's sigma_s raised from 1.5 to 1.7 (albedo 0.9375 -> 0.944, a few
+/// percent in the image).
+#[test]
+fn the_whole_image_statistic_rejects_a_slightly_wrong_albedo() {
+    let scene = |sigma_s: &str| {
+        box_scene(
+            &homogeneous("0.1", sigma_s, PHASE),
+            "point+environment",
+            512,
+            "max_depth = \"unlimited\"\nrr_depth = 3",
+        )
+    };
+    let (_, reference) = common::render_str(
+        &scene("1.5"),
+        &mc("delta", "transmittance", "direction", false),
+    );
+    let mut ov = mc("delta", "mis", "direction", false);
+    ov.seed = Some(91);
+    let (_, test) = common::render_str(&scene("1.7"), &ov);
+    let zi = image_z(&test.image, &reference.image, 0.0);
+    eprintln!(
+        "wrong albedo: whole image z = {zi:.2} (threshold {:.2})",
+        image_z_threshold(4)
+    );
+    assert!(zi.abs() > image_z_threshold(4), "image z {zi}");
 }
 
 /// One pixel's samples of single scattering in a point-lit homogeneous fog,

@@ -187,17 +187,30 @@ pub fn agrees_with(
     (z, test)
 }
 
-/// The whole image's z-score: `sum(test - reference) / sqrt(sum(var_test +
-/// var_reference + floor^2))` over every pixel channel. Far more sensitive to
-/// a small bias spread over the image than the per-pixel test (a few percent
-/// at a few hundred spp).
+/// The whole image's z-score: `sum(test - reference)` over every pixel
+/// channel, divided by its standard error. Far more sensitive to a small bias
+/// spread over the image than the per-pixel test (a few percent at a few
+/// hundred spp).
+///
+/// Pixels are independent, but a pixel's three channels are not: in a grey
+/// scene they are the same number, so treating them as independent
+/// (summing the three variances) understates the standard error of their
+/// sum by sqrt(3) and inflates z by as much. The film keeps no covariances,
+/// so each pixel's channel sum gets the Cauchy-Schwarz bound
+/// `sd(a + b + c) <= sd(a) + sd(b) + sd(c)`, exact for fully correlated
+/// channels and conservative (by at most sqrt(3)) for independent ones.
+/// `floor` is added to each channel's reference standard deviation the same
+/// way (a deterministic reference's error is as correlated as its channels).
 pub fn image_z(test: &Image, reference: &Image, floor: f64) -> f64 {
     let (mut d, mut v) = (0.0f64, 0.0f64);
     for i in 0..test.mean.len() {
+        let (mut sd_test, mut sd_reference) = (0.0f64, 0.0f64);
         for c in 0..3 {
             d += test.mean[i][c] as f64 - reference.mean[i][c] as f64;
-            v += test.variance[i][c] as f64 + reference.variance[i][c] as f64 + floor * floor;
+            sd_test += (test.variance[i][c] as f64).sqrt();
+            sd_reference += (reference.variance[i][c] as f64 + floor * floor).sqrt();
         }
+        v += sd_test * sd_test + sd_reference * sd_reference;
     }
     if v > 0.0 {
         d / v.sqrt()
