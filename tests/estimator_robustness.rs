@@ -527,10 +527,16 @@ fn non_unit_directions_keep_the_callers_parameter() {
 
 /// The null-scattering MIS shadow estimates (`estimator::nsmis`) follow the
 /// same stopping rule: in slabs of optical depth ~3e4 and ~3e8 the ratio
-/// pairing (delta tracking) returns exactly 0 within the lookup bound of
-/// ratio tracking, and the decomposition pairing (minimum control) returns
-/// 0, never NaN (at ~3e4: its cost still grows with the residual depth). Before (an `f32` product): the weight stuck at the smallest
-/// subnormal and walked the whole segment, returning 2^-149.
+/// pairing (delta tracking) and the decomposition pairing (minimum control,
+/// folded lazily) return exactly 0, never NaN, within the lookup bound of
+/// ratio tracking and of residual tracking with the minimum control. Before
+/// (an `f32` product): the ratio pairing's weight stuck at the smallest
+/// subnormal and walked the whole segment, returning 2^-149; the
+/// decomposition pairing applied its control once at the end and so walked
+/// the whole residual depth (measured before the change, 3 estimates each:
+/// 7.4e6 lookups per estimate at 3e8 in the dense-voxel field under a global
+/// majorant, 1.1e6 under the grid, 54,000 on the ramp; this test used to skip
+/// that depth). Now 12 to 39 at 3e8 under the global majorant.
 #[test]
 fn null_scattering_shadow_estimates_stop_in_dense_media() {
     use voltrace::estimator::nsmis;
@@ -546,50 +552,37 @@ fn null_scattering_shadow_estimates_stop_in_dense_media() {
             let unit_tau = grey(d.clone(), 1.0, kind).optical_depth(&ray, 0.0, 4.0).x;
             for tau in [3e4f32, 3e8] {
                 let m = grey(d.clone(), tau / unit_tau, kind);
-                let bound = lookup_bound(&m, &ray, false, |h, c| h.majorant().max[c]);
-                let mut lookups = Moments::default();
-                for _ in 0..100 {
-                    let mut stats = MediumStats::default();
-                    let t = nsmis::transmittance(
-                        FreeFlightEstimator::DeltaTracking,
-                        &m,
-                        &ray,
-                        0.0,
-                        4.0,
-                        &mut s,
-                        &mut stats,
-                    );
-                    assert_eq!(t.tr, Rgb::ZERO, "{fname} {} tau {tau}", kind.name());
-                    assert!(t.uni.is_finite() && t.light.is_finite());
-                    lookups.push(stats.density_lookups as f64);
-                    // The decomposition pairing's cost grows with the
-                    // residual depth (its control is not folded in as it
-                    // goes): finiteness only, at the smaller depth.
-                    if tau > 1e5 {
-                        continue;
+                for (ff, lazy) in [
+                    (FreeFlightEstimator::DeltaTracking, false),
+                    (FreeFlightEstimator::DecompositionTracking, true),
+                ] {
+                    let bound = lookup_bound(&m, &ray, lazy, |h, c| {
+                        let g = h.majorant();
+                        if lazy {
+                            (g.max[c] - g.min[c]).max(0.0)
+                        } else {
+                            g.max[c]
+                        }
+                    });
+                    let mut lookups = Moments::default();
+                    for _ in 0..100 {
+                        let mut stats = MediumStats::default();
+                        let t = nsmis::transmittance(ff, &m, &ray, 0.0, 4.0, &mut s, &mut stats);
+                        assert_eq!(t.tr, Rgb::ZERO, "{fname} {} tau {tau} {ff:?}", kind.name());
+                        assert!(t.uni.is_finite() && t.light.is_finite(), "{t:?}");
+                        lookups.push(stats.density_lookups as f64);
                     }
-                    let mut stats = MediumStats::default();
-                    let t = nsmis::transmittance(
-                        FreeFlightEstimator::DecompositionTracking,
-                        &m,
-                        &ray,
-                        0.0,
-                        4.0,
-                        &mut s,
-                        &mut stats,
+                    report += &format!(
+                        "nsmis {fname} {} tau {tau:e} {ff:?}: {:.1} +- {:.1} lookups/estimate, bound {bound:.1}\n",
+                        kind.name(),
+                        lookups.mean(),
+                        lookups.stderr()
                     );
-                    assert!(t.tr.is_finite(), "{fname} {} tau {tau}: {t:?}", kind.name());
-                    assert_eq!(t.tr, Rgb::ZERO, "{fname} {} tau {tau}", kind.name());
+                    assert!(lookups.mean() <= bound + 4.0 * lookups.stderr(), "{report}");
                 }
-                report += &format!(
-                    "nsmis {fname} {} tau {tau:e}: {:.1} +- {:.1} lookups/estimate, bound {bound:.1}\n",
-                    kind.name(),
-                    lookups.mean(),
-                    lookups.stderr()
-                );
-                assert!(lookups.mean() <= bound + 4.0 * lookups.stderr(), "{report}");
             }
         }
     }
     write_diagnostics("nsmis-dense-lookups", &report);
+    eprint!("{report}");
 }

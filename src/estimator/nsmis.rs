@@ -34,7 +34,8 @@
 //! decomposition tracking. The estimates are products over the segments of
 //! a shadow ray ([`crate::integrator::transport`]).
 
-use super::tracking::track;
+use super::tracking::{Event, track, track_cells};
+use super::weight::ROULETTE_BELOW;
 use super::weight::RunningWeight;
 use super::{FreeFlightEstimator, MediumStats, closed_form};
 use crate::math::{Ray, Rgb};
@@ -191,6 +192,16 @@ pub fn ratio<D: DensityField>(
 
 /// Residual ratio tracking with the cells' minimum as control, and the
 /// decomposition-tracking pdf ratio of its residual tentative collisions.
+///
+/// The control transmittance is folded into the running estimate as the walk
+/// passes it, as in [`super::residual`] (whenever a unit of control optical
+/// depth has accumulated, and whenever the unfolded weight is below the
+/// roulette threshold), so the walk stops (exactly 0, or by the unbiased
+/// roulette of [`super::weight`]) once the estimate is negligible, instead of
+/// walking the whole residual depth of a dense medium whose control has long
+/// underflowed. The strategies' pdfs (`light`, `uni`) carry the control of
+/// the whole segment, computed once from its integral; they are needed only
+/// where the estimate is not 0.
 #[allow(clippy::too_many_arguments)]
 pub fn residual_min<D: DensityField>(
     het: &Heterogeneous,
@@ -204,24 +215,39 @@ pub fn residual_min<D: DensityField>(
     let k_t = het.k_t();
     let k_max = het.k_t_max();
     let grid = het.majorant();
-    let tau_min = grid.integrate(&grid.min, lr.o, lr.d, ta, tb);
     let (mut lookups, mut viol) = (0u64, 0u64);
-    // The residual estimate in f64 with the stopping rule of
-    // [`super::weight`]; it saturates at +-f32::MAX, so the product with an
-    // underflowed control is 0, never `inf * 0`.
+    // The estimate of the control times the residual so far, in f64 with the
+    // stopping rule of [`super::weight`]. `pending` is control depth
+    // (density x distance) not yet folded in.
     let mut w = RunningWeight::new(k_t);
     let mut u = Rgb::ONE;
-    let stopped = track(
+    let mut t_last = ta;
+    let mut pending = 0.0f64;
+    let fold_at = 1.0 / k_max as f64;
+    let stopped = track_cells(
         grid,
         lr,
         ta,
         tb,
         |c| (grid.max[c] - grid.min[c]).max(0.0) * k_max,
         sampler,
-        |c, s| {
-            if !w.survives(s) {
-                return Some(());
+        |e, s| {
+            let (t, cell) = match e {
+                Event::Collision(c) => (c.t, c.cell),
+                Event::CellExit { t, cell } => (t, cell),
+            };
+            pending += grid.min[cell] as f64 * (t as f64 - t_last as f64);
+            t_last = t;
+            if pending >= fold_at || w.max_abs() < ROULETTE_BELOW {
+                w.attenuate(pending);
+                pending = 0.0;
+                if !w.survives(s) {
+                    return Some(());
+                }
             }
+            let Event::Collision(c) = e else {
+                return None;
+            };
             let rho = field.density(c.p);
             lookups += 1;
             let f = Rgb::ONE - k_t * ((rho - grid.min[c.cell]) / c.sigma_maj);
@@ -236,20 +262,21 @@ pub fn residual_min<D: DensityField>(
             }
         },
     );
+    w.attenuate(pending);
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
+    let tau_min = grid.integrate(&grid.min, lr.o, lr.d, ta, tb);
     let control = Rgb::new(
         (-(k_t.x as f64) * tau_min).exp() as f32,
         (-(k_t.y as f64) * tau_min).exp() as f32,
         (-(k_t.z as f64) * tau_min).exp() as f32,
     );
-    let w = if stopped.is_some() {
-        Rgb::ZERO
-    } else {
-        w.value()
-    };
     TrackedTransmittance {
-        tr: w * control,
+        tr: if stopped.is_some() {
+            Rgb::ZERO
+        } else {
+            w.value()
+        },
         light: control,
         uni: u * control,
     }
