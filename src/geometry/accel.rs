@@ -178,6 +178,53 @@ impl TrianglePlane {
             * (1.0 + 2f64.powi(-40));
         Some((t, err))
     }
+
+    /// The triangle test's distance: the f32 rounding of the crossing `t` if
+    /// it lies in `(t_min, t_max)` and is certainly in front of the origin
+    /// (`t > err` of [`TrianglePlane::crossing`]), else `None`.
+    ///
+    /// The same decision as `crossing` followed by those two checks, at one
+    /// f64 division instead of two, and none for the crossings beyond `t_max`
+    /// (most candidates of a closest-hit query once a hit is known; issue 11):
+    /// - beyond `t_max` is decided by `num sign(den) >= t_max |den| (1 +
+    ///   2^-30)`, a product instead of the quotient; it only rejects crossings
+    ///   with `t >= t_max` (the margin covers the product's rounding), which
+    ///   the f32 range check would reject too, since an f64 value at or above
+    ///   the f32 `t_max` never rounds below it;
+    /// - `t > err` is tested multiplied out by the positive `|den| - den_err`:
+    ///   `t (1 - 2^-39) (|den| - den_err) > num_err + t den_err`. The factor
+    ///   `1 - 2^-39` is below `1 / (1 + 2^-40) - gamma(1)` by more than the
+    ///   few roundings of the products, so this is at least as strict as `t >
+    ///   err` and differs from it only where `t / err` is within about 1e-12
+    ///   of 1.
+    #[inline(always)]
+    fn hit_distance(&self, v0: Vec3, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
+        let (n, big_n) = (self.n, self.big_n);
+        let w = v0.as_dvec3() - o.as_dvec3();
+        let d = d.as_dvec3();
+        let num = n.dot(w);
+        let den = n.dot(d);
+        let den_err = gamma64(7) * big_n.dot(d.abs());
+        let den_abs = den.abs();
+        if den.is_nan() || den_abs <= den_err {
+            return None;
+        }
+        let num_signed = if den < 0.0 { -num } else { num };
+        if num_signed >= t_max as f64 * den_abs * (1.0 + 2f64.powi(-30)) {
+            return None;
+        }
+        let t = num / den;
+        if t.is_nan() || t <= 0.0 {
+            return None;
+        }
+        let t32 = t as f32;
+        if !(t32 > t_min && t32 < t_max) {
+            return None;
+        }
+        let num_err = gamma64(8) * big_n.dot(w.abs());
+        let front = t * (1.0 - 2f64.powi(-39)) * (den_abs - den_err) > num_err + t * den_err;
+        front.then_some(t32)
+    }
 }
 
 impl Shear {
@@ -249,14 +296,7 @@ impl Shear {
         if det == 0.0 {
             return None;
         }
-        let (t, err) = plane().crossing(tri[0].into(), self.o.into(), self.d.into())?;
-        if t.is_nan() || t <= err {
-            return None;
-        }
-        let t = t as f32;
-        if !(t > t_min && t < t_max) {
-            return None;
-        }
+        let t = plane().hit_distance(tri[0].into(), self.o.into(), self.d.into(), t_min, t_max)?;
         let inv = 1.0 / det;
         Some((t, v * inv, w * inv))
     }
@@ -507,6 +547,77 @@ impl Accel {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`TrianglePlane::hit_distance`] makes the same decision as
+    /// [`TrianglePlane::crossing`] followed by the checks it replaced (`t >
+    /// err`, then the f32 range), over random triangles at scales 1e-4..1e4,
+    /// origins near and far, and ranges that end just before, at and just
+    /// after the crossing. (Checked to fail with the beyond-`t_max` margin
+    /// `1 + 2^-30` changed to `1 - 2^-20`.)
+    #[test]
+    fn hit_distance_agrees_with_crossing_and_range_checks() {
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((state >> 40) as f32) / (1u64 << 24) as f32 - 0.5
+        };
+        let (mut hits, mut cases) = (0, 0);
+        for i in 0..200_000 {
+            let scale = 10f32.powi(i % 9 - 4);
+            let v = |n: &mut dyn FnMut() -> f32| Vec3::new(n(), n(), n()) * scale;
+            let tri = [v(&mut next), v(&mut next), v(&mut next)];
+            let o = match i % 4 {
+                0 => v(&mut next) * 1e-3,
+                // Near the plane: the f32 rounding of a point off it by
+                // 1e-17..1e-9 of the scale. (An f32 origin is almost never
+                // within a few error bounds of the plane, so the front test
+                // `t > err` is in effect the sign of `t`; its factor is
+                // argued in `hit_distance`'s comment, not tested here.)
+                1 => {
+                    let [a, b, c] = tri.map(|p| p.as_dvec3());
+                    let n = (b - a).cross(c - a).normalize_or_zero();
+                    let off = (scale as f64) * 10f64.powf(-9.0 - 8.0 * (next() as f64 + 0.5));
+                    ((a + b + c) / 3.0 + n * off * (next() as f64).signum()).as_vec3()
+                }
+                _ => v(&mut next) * 2.0,
+            };
+            let d = Vec3::new(next(), next(), next()).normalize();
+            let plane = TrianglePlane::new(tri);
+            let Some((t, err)) = plane.crossing(tri[0], o, d) else {
+                assert_eq!(plane.hit_distance(tri[0], o, d, 0.0, f32::INFINITY), None);
+                continue;
+            };
+            let t32 = t as f32;
+            for t_max in [
+                f32::INFINITY,
+                t32.abs() * 2.0,
+                next_up(t32),
+                t32,
+                next_down(t32),
+                t32.abs() * 0.5,
+            ] {
+                for t_min in [0.0, next_down(t32), -1.0] {
+                    cases += 1;
+                    let expected =
+                        (!t.is_nan() && t > err && t32 > t_min && t32 < t_max).then_some(t32);
+                    let got = plane.hit_distance(tri[0], o, d, t_min, t_max);
+                    assert_eq!(got, expected, "{tri:?} {o:?} {d:?} [{t_min}, {t_max}]");
+                    hits += got.is_some() as u32;
+                }
+            }
+        }
+        assert!(hits > 10_000 && cases > 1_000_000, "{hits} of {cases}");
+    }
+
+    fn next_up(x: f32) -> f32 {
+        crate::geometry::next_float(x, 1.0)
+    }
+
+    fn next_down(x: f32) -> f32 {
+        crate::geometry::next_float(x, -1.0)
+    }
 
     fn tri() -> [Vec3; 3] {
         [Vec3::ZERO, Vec3::X, Vec3::Y]
