@@ -41,7 +41,7 @@
 use std::time::Duration;
 
 // `UVec2` must be in scope for the `obvhs::traverse!` expansion.
-use glam::{DVec3, UVec2, Vec3, Vec3A, Vec3Swizzles};
+use glam::{DVec3, UVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
@@ -360,23 +360,36 @@ impl NodeRay {
         } else {
             (&node.child_min_z, &node.child_max_z)
         };
-        let mut hit = [false; 8];
-        for c in 0..8 {
-            let tx0 = f32::from(x0[c]) * a.x + b.x - err.x;
-            let ty0 = f32::from(y0[c]) * a.y + b.y - err.y;
-            let tz0 = f32::from(z0[c]) * a.z + b.z - err.z;
-            let tx1 = f32::from(x1[c]) * a.x + b.x + err.x;
-            let ty1 = f32::from(y1[c]) * a.y + b.y + err.y;
-            let tz1 = f32::from(z1[c]) * a.z + b.z + err.z;
-            let lo = tx0.max(ty0).max(tz0).max(t_min);
-            let hi = tx1.min(ty1).min(tz1).min(t_max);
-            hit[c] = lo <= hi;
-        }
+        // Four children at a time (glam's `Vec4` is one SSE register): the
+        // same products, sums and differences as one child at a time, so the
+        // same slab distances. A NaN distance (an infinite node extent over a
+        // near-zero direction component) keeps the child: `!(lo > hi)`.
+        let q = |v: &[u8; 8], i: usize| {
+            Vec4::new(
+                f32::from(v[i]),
+                f32::from(v[i + 1]),
+                f32::from(v[i + 2]),
+                f32::from(v[i + 3]),
+            )
+        };
         let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+        let (t_min4, t_max4) = (Vec4::splat(t_min), Vec4::splat(t_max));
         let mut mask = 0;
-        for (c, &h) in hit.iter().enumerate() {
-            if h {
-                mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+        for first in [0, 4] {
+            let tx0 = q(x0, first) * a.x + b.x - err.x;
+            let ty0 = q(y0, first) * a.y + b.y - err.y;
+            let tz0 = q(z0, first) * a.z + b.z - err.z;
+            let tx1 = q(x1, first) * a.x + b.x + err.x;
+            let ty1 = q(y1, first) * a.y + b.y + err.y;
+            let tz1 = q(z1, first) * a.z + b.z + err.z;
+            let lo = tx0.max(ty0).max(tz0).max(t_min4);
+            let hi = tx1.min(ty1).min(tz1).min(t_max4);
+            let hits = !lo.cmpgt(hi).bitmask() & 0xf;
+            for j in 0..4 {
+                if hits & (1 << j) != 0 {
+                    let c = first + j;
+                    mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
+                }
             }
         }
         mask
