@@ -41,7 +41,7 @@
 use std::time::Duration;
 
 // `UVec2` must be in scope for the `obvhs::traverse!` expansion.
-use glam::{DVec3, UVec2, Vec3, Vec3A, Vec3Swizzles, Vec4};
+use glam::{DVec3, UVec2, Vec3, Vec3A, Vec3Swizzles, Vec4, Vec4Swizzles};
 use obvhs::BvhBuildParams;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
@@ -71,7 +71,7 @@ pub struct Hit {
 pub struct Accel {
     bvh: CwBvh,
     /// Triangles in BVH leaf order.
-    tris: Vec<[Vec3A; 3]>,
+    tris: Vec<TriangleSoa>,
     /// The f64 plane of each triangle of `tris`, same order.
     planes: Vec<TrianglePlane>,
     /// Original index of each triangle in `tris`.
@@ -94,10 +94,42 @@ impl std::fmt::Debug for Accel {
 /// shear that maps the ray onto the +z axis (Woop et al. 2013, section 3), as
 /// three row vectors so that the transformed coordinates are `rows . (v - o)`.
 struct Shear {
-    o: Vec3A,
-    d: Vec3A,
-    rx: Vec3A,
-    ry: Vec3A,
+    o: Vec3,
+    d: Vec3,
+    /// The origin's coordinates, each in every lane.
+    o4: [Vec4; 3],
+    /// The rows, by component.
+    rx: [f32; 3],
+    ry: [f32; 3],
+}
+
+/// A triangle's vertices by coordinate (structure of arrays): lane `i` of
+/// `x`, `y`, `z` is vertex `i`, lane 3 is 0. The watertight test transforms
+/// the three vertices with one set of 4-wide operations instead of six
+/// 3-wide dot products (each a multiply and two horizontal adds); 48 bytes,
+/// as `[Vec3A; 3]`.
+#[derive(Clone, Copy, Debug)]
+struct TriangleSoa {
+    x: Vec4,
+    y: Vec4,
+    z: Vec4,
+}
+
+impl TriangleSoa {
+    #[inline]
+    fn new(t: [Vec3; 3]) -> Self {
+        Self {
+            x: Vec4::new(t[0].x, t[1].x, t[2].x, 0.0),
+            y: Vec4::new(t[0].y, t[1].y, t[2].y, 0.0),
+            z: Vec4::new(t[0].z, t[1].z, t[2].z, 0.0),
+        }
+    }
+
+    /// Vertex 0.
+    #[inline]
+    fn v0(&self) -> Vec3 {
+        Vec3::new(self.x.x, self.y.x, self.z.x)
+    }
 }
 
 /// `n u / (1 - n u)` with `u = 2^-53`: the bound on the relative error of `n`
@@ -247,11 +279,18 @@ impl Shear {
         let unit = |k: usize| Vec3A::AXES[k];
         let dz = d[kz];
         let (sx, sy) = (d[kx] / dz, d[ky] / dz);
+        let rx = unit(kx) - sx * unit(kz);
+        let ry = unit(ky) - sy * unit(kz);
         Self {
-            o: ray.o.into(),
-            d: ray.d.into(),
-            rx: unit(kx) - sx * unit(kz),
-            ry: unit(ky) - sy * unit(kz),
+            o: ray.o,
+            d: ray.d,
+            o4: [
+                Vec4::splat(ray.o.x),
+                Vec4::splat(ray.o.y),
+                Vec4::splat(ray.o.z),
+            ],
+            rx: rx.to_array(),
+            ry: ry.to_array(),
         }
     }
 
@@ -268,35 +307,45 @@ impl Shear {
     #[inline(always)]
     fn intersect(
         &self,
-        tri: &[Vec3A; 3],
+        tri: &TriangleSoa,
         plane: impl FnOnce() -> TrianglePlane,
         t_min: f32,
         t_max: f32,
     ) -> Option<(f32, f32, f32)> {
-        let a = tri[0] - self.o;
-        let b = tri[1] - self.o;
-        let c = tri[2] - self.o;
-        let (ax, ay) = (self.rx.dot(a), self.ry.dot(a));
-        let (bx, by) = (self.rx.dot(b), self.ry.dot(b));
-        let (cx, cy) = (self.rx.dot(c), self.ry.dot(c));
-        let mut u = cx * by - cy * bx;
-        let mut v = ax * cy - ay * cx;
-        let mut w = bx * ay - by * ax;
-        if u == 0.0 || v == 0.0 || w == 0.0 {
+        // Lane i: vertex i relative to the origin, then sheared. Each sheared
+        // coordinate is `v[k] - s v[kz]` (the rows are a unit vector minus a
+        // multiple of another; the third term is an exact +-0), one product
+        // and one sum rounded, in any order: the same numbers as the dot
+        // products of the rows.
+        let px = tri.x - self.o4[0];
+        let py = tri.y - self.o4[1];
+        let pz = tri.z - self.o4[2];
+        let sx = px * self.rx[0] + py * self.rx[1] + pz * self.rx[2];
+        let sy = px * self.ry[0] + py * self.ry[1] + pz * self.ry[2];
+        // (u, v, w) = (cx by - cy bx, ax cy - ay cx, bx ay - by ax).
+        let mut uvw = sx.zxyw() * sy.yzxw() - sy.zxyw() * sx.yzxw();
+        if uvw.cmpeq(Vec4::ZERO).bitmask() & 0b111 != 0 {
             // Exact in f64: products of two f32 are exact, one rounding after.
+            let ([ax, bx, cx, _], [ay, by, cy, _]) = (sx.to_array(), sy.to_array());
             let f = f64::from;
-            u = (f(cx) * f(by) - f(cy) * f(bx)) as f32;
-            v = (f(ax) * f(cy) - f(ay) * f(cx)) as f32;
-            w = (f(bx) * f(ay) - f(by) * f(ax)) as f32;
+            uvw = Vec4::new(
+                (f(cx) * f(by) - f(cy) * f(bx)) as f32,
+                (f(ax) * f(cy) - f(ay) * f(cx)) as f32,
+                (f(bx) * f(ay) - f(by) * f(ax)) as f32,
+                0.0,
+            );
         }
-        if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        let negative = uvw.cmplt(Vec4::ZERO).bitmask() & 0b111;
+        let positive = uvw.cmpgt(Vec4::ZERO).bitmask() & 0b111;
+        if negative != 0 && positive != 0 {
             return None;
         }
+        let [u, v, w, _] = uvw.to_array();
         let det = u + v + w;
         if det == 0.0 {
             return None;
         }
-        let t = plane().hit_distance(tri[0].into(), self.o.into(), self.d.into(), t_min, t_max)?;
+        let t = plane().hit_distance(tri.v0(), self.o, self.d, t_min, t_max)?;
         let inv = 1.0 / det;
         Some((t, v * inv, w * inv))
     }
@@ -426,18 +475,16 @@ impl Accel {
             BvhBuildParams::medium_build(),
             &mut Duration::default(),
         );
-        let tris: Vec<[Vec3A; 3]> = bvh
+        let in_order: Vec<[Vec3; 3]> = bvh
             .primitive_indices
             .iter()
             .map(|&i| {
                 let t = &kept[i as usize];
-                [t.v0, t.v1, t.v2]
+                [t.v0.into(), t.v1.into(), t.v2.into()]
             })
             .collect();
-        let planes = tris
-            .iter()
-            .map(|t| TrianglePlane::new(t.map(Vec3::from)))
-            .collect();
+        let tris = in_order.iter().map(|&t| TriangleSoa::new(t)).collect();
+        let planes = in_order.iter().map(|&t| TrianglePlane::new(t)).collect();
         let prims = bvh
             .primitive_indices
             .iter()
@@ -541,7 +588,7 @@ impl Accel {
         let shear = Shear::new(ray);
         let mut best: Option<Hit> = None;
         for (i, t) in triangles.iter().enumerate() {
-            let tri = [t[0].into(), t[1].into(), t[2].into()];
+            let tri = TriangleSoa::new(*t);
             let limit = best.map_or(t_max, |b| b.t);
             let plane = || TrianglePlane::new(*t);
             if let Some((t, b1, b2)) = shear.intersect(&tri, plane, t_min, limit) {
