@@ -119,6 +119,20 @@ pub fn walk_segments(
     // A bound on interface crossings guards against pathological geometry.
     for i in 0..256 {
         let ray = Ray::new(o, d);
+        // The roulette before each traversal past a null interface. Towards
+        // a lamp it is played before the f64 plane crossing, not after: most
+        // shadow rays out of a dense medium end here, and computing the
+        // crossing first made almost half of those calls for nothing (thick
+        // peer scene: 97,895 crossings for 53,658 traversals). A walk whose
+        // next origin is already past the light's plane (a lamp on a null
+        // boundary) now plays the roulette too; unbiased either way.
+        let surface_end = matches!(end, ShadowEnd::Surface(_));
+        if i > 0 && surface_end {
+            tr = segments.before_crossing(tr);
+            if max_component(tr) <= 0.0 {
+                return Rgb::ZERO;
+            }
+        }
         let remaining = match end {
             ShadowEnd::Distance(dist) if i == 0 => dist,
             ShadowEnd::Distance(_) => match target {
@@ -137,7 +151,7 @@ pub fn walk_segments(
                 None => return tr,
             },
         };
-        if i > 0 {
+        if i > 0 && !surface_end {
             tr = segments.before_crossing(tr);
             if max_component(tr) <= 0.0 {
                 return Rgb::ZERO;
