@@ -403,12 +403,18 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         part::write(c, &state, &checkpoint_info)?;
     }
     let mut out = state.output(finish);
-    render::attach_raymarch_error(&scene, &mut out);
     let target = if finish == Finish::Interrupted {
         plan.partial()
     } else {
         plan
     };
+    if target.kind != OutputKind::Part {
+        // Only a part file is written from the film itself; an image is
+        // written from `out`, so the film (160 bytes per pixel) goes before
+        // the encoders allocate theirs.
+        state.release_film();
+    }
+    render::attach_raymarch_error(&scene, &mut out);
     let mut meta = metadata(&scene, &out);
     if opts.no_timings {
         meta.render_time_s = f64::NAN;
@@ -504,9 +510,12 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
         output::check_output_dir(&f, "--out")?;
     }
     let start = std::time::Instant::now();
-    let merged = render::merge::merge(&opts.parts)?;
-    let info = &merged.info;
+    let mut merged = render::merge::merge(&opts.parts)?;
     let out = merged.state.output(Finish::Complete);
+    if plan.kind != OutputKind::Part {
+        merged.state.release_film();
+    }
+    let info = &merged.info;
     // Parts carry no wall-clock times: the merged header has none either.
     let mut meta = render_metadata(&info.header, &info.identity, None, f64::NAN, &out);
     meta.render_time_s = f64::NAN;

@@ -490,55 +490,46 @@ impl Film {
     }
 
     /// The image (row-major `f32`), and the number of pixels whose mean or
-    /// variance overflowed `f32`. Rows are developed in parallel.
+    /// variance overflowed `f32`. Rows are developed in parallel, each
+    /// straight into its place in the image: the only per-pixel memory
+    /// beside the film is the image itself (32 bytes per pixel; an earlier
+    /// version built the rows apart and copied them, a second image's worth
+    /// at the peak of every render).
     pub fn develop(&self) -> Developed {
-        let rows: Vec<Developed> = (0..self.height)
-            .into_par_iter()
-            .map(|y| {
-                let mut row = Image {
-                    width: self.width,
-                    height: 1,
-                    mean: Vec::with_capacity(self.width as usize),
-                    variance: Vec::with_capacity(self.width as usize),
-                    samples: Vec::with_capacity(self.width as usize),
-                    nonfinite: Vec::with_capacity(self.width as usize),
-                };
-                let mut overflow = 0;
-                for x in 0..self.width {
-                    let p = self.pixel(x, y);
+        let n = self.pixels.len();
+        let w = (self.width as usize).max(1);
+        let mut image = Image {
+            width: self.width,
+            height: self.height,
+            mean: vec![[0.0; 3]; n],
+            variance: vec![[0.0; 3]; n],
+            samples: vec![0; n],
+            nonfinite: vec![0; n],
+        };
+        let overflow_pixels = image
+            .mean
+            .par_chunks_mut(w)
+            .zip(image.variance.par_chunks_mut(w))
+            .zip(image.samples.par_chunks_mut(w))
+            .zip(image.nonfinite.par_chunks_mut(w))
+            .enumerate()
+            .map(|(y, (((mean, variance), samples), nonfinite))| {
+                let mut overflow = 0u64;
+                for x in 0..mean.len() {
+                    let p = self.pixel(x as u32, y as u32);
                     let (m, v) = p.mean_and_variance();
                     let (mf, vf) = (m.as_vec3().to_array(), v.as_vec3().to_array());
                     if mf.iter().chain(&vf).any(|c| c.is_infinite()) {
                         overflow += 1;
                     }
-                    row.mean.push(mf);
-                    row.variance.push(vf);
-                    row.samples.push(p.count);
-                    row.nonfinite.push(p.nonfinite);
+                    mean[x] = mf;
+                    variance[x] = vf;
+                    samples[x] = p.count;
+                    nonfinite[x] = p.nonfinite;
                 }
-                Developed {
-                    image: row,
-                    overflow_pixels: overflow,
-                }
+                overflow
             })
-            .collect();
-        let n = self.pixels.len();
-        let mut image = Image {
-            width: self.width,
-            height: self.height,
-            mean: Vec::with_capacity(n),
-            variance: Vec::with_capacity(n),
-            samples: Vec::with_capacity(n),
-            nonfinite: Vec::with_capacity(n),
-        };
-        let mut overflow_pixels = 0;
-        for r in rows {
-            image.mean.extend(r.image.mean);
-            image.variance.extend(r.image.variance);
-            image.samples.extend(r.image.samples);
-            image.nonfinite.extend(r.image.nonfinite);
-            overflow_pixels += r.overflow_pixels;
-        }
+            .sum();
         Developed {
             image,
             overflow_pixels,

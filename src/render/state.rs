@@ -66,6 +66,12 @@ impl RenderState {
             .offset(self.job.crop.x0, self.job.crop.y0)
     }
 
+    /// Frees the film's memory (an empty 0 x 0 film remains), once the
+    /// output image has been developed and nothing else will read it.
+    pub fn release_film(&mut self) {
+        self.film = Film::new(0, 0);
+    }
+
     /// The image so far, with its counts.
     pub fn output(&self, finish: Finish) -> RenderOutput {
         let developed = self.film.develop();
