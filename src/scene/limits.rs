@@ -5,7 +5,7 @@
 //!
 //! | key | limit | why |
 //! |---|---|---|
-//! | `render.width`, `render.height`, `--resolution` | 16384 per side, 2^25 = 33,554,432 pixels | the film and the image keep about 200 bytes per pixel (6.7 GB at the limit); 8K UHD (7680 x 4320) fits |
+//! | `render.width`, `render.height`, `--resolution` | 16384 per side, 2^25 = 33,554,432 pixels | the film and the developed image peak at about 192 bytes per pixel (6.4 GB at the limit); 8K UHD (7680 x 4320) fits |
 //! | `render.spp`, `--spp` | 2^24 = 16,777,216 | the EXR `samples` layer stores counts as 32-bit floats, exact up to 2^24 |
 //! | `raymarch.subpixels` | 64 per axis | 4096 rays per pixel; `subpixels^2` must also stay below the spp limit |
 //! | `raymarch.light_points` | 64 per edge | `k^2` = 4096 shadow rays per light triangle at every step |
@@ -81,8 +81,8 @@ pub fn image(key_w: &str, key_h: &str, w: u32, h: u32) -> Result<(), KeyError> {
             key_w,
             w,
             format!(
-                "{w} x {h} = {pixels} pixels; at most {MAX_PIXELS} are allowed (the film keeps \
-                 about 100 bytes per pixel; 8K UHD, 7680 x 4320, fits)"
+                "{w} x {h} = {pixels} pixels; at most {MAX_PIXELS} are allowed (a render peaks at \
+                 about 192 bytes per pixel; 8K UHD, 7680 x 4320, fits)"
             ),
         ));
     }
