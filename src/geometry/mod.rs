@@ -274,6 +274,14 @@ impl Geometry {
         Some(self.surface_hit(h))
     }
 
+    /// The closest raw hit with `t_min < t < t_max` (distance, triangle,
+    /// barycentrics), for callers that may not need the full
+    /// [`SurfaceHit`] ([`Geometry::surface_hit`] completes it).
+    #[inline]
+    pub fn intersect_hit(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
+        self.accel.intersect(ray, t_min, t_max)
+    }
+
     /// True if any surface lies at `t_min < t < t_max` (shadow rays: pass the
     /// distance to a point light, or [`Geometry::t_short_of`] the triangle of
     /// a point sampled on an area light).

@@ -119,20 +119,7 @@ pub fn walk_segments(
     // A bound on interface crossings guards against pathological geometry.
     for i in 0..256 {
         let ray = Ray::new(o, d);
-        // The roulette before each traversal past a null interface. Towards
-        // a lamp it is played before the f64 plane crossing, not after: most
-        // shadow rays out of a dense medium end here, and computing the
-        // crossing first made almost half of those calls for nothing (thick
-        // peer scene: 97,895 crossings for 53,658 traversals). A walk whose
-        // next origin is already past the light's plane (a lamp on a null
-        // boundary) now plays the roulette too; unbiased either way.
         let surface_end = matches!(end, ShadowEnd::Surface(_));
-        if i > 0 && surface_end {
-            tr = segments.before_crossing(tr);
-            if max_component(tr) <= 0.0 {
-                return Rgb::ZERO;
-            }
-        }
         let remaining = match end {
             ShadowEnd::Distance(dist) if i == 0 => dist,
             ShadowEnd::Distance(_) => match target {
@@ -158,8 +145,8 @@ pub fn walk_segments(
             }
         }
         counters.rays += 1;
-        let hit = scene.geometry.intersect(&ray, 0.0, remaining);
-        let seg_end = hit.as_ref().map_or(remaining, |h| h.t);
+        let hit = scene.geometry.intersect_hit(&ray, 0.0, remaining);
+        let seg_end = hit.map_or(remaining, |h| h.t);
         if let Some(m) = medium {
             tr *= segments.segment(m, &ray, seg_end, counters);
             if max_component(tr) <= 0.0 {
@@ -169,9 +156,25 @@ pub fn walk_segments(
         let Some(h) = hit else {
             return tr;
         };
-        if scene.surfaces[h.mesh as usize].material != Material::Null {
+        if scene.surfaces[scene.geometry.mesh_of(h.prim) as usize].material != Material::Null {
             return Rgb::ZERO;
         }
+        // The roulette before the traversal past this null interface.
+        // Towards a lamp it is played here, before the next origin and the
+        // f64 plane crossing of the next segment are computed (no random
+        // number is drawn between here and there, so the same walk): most
+        // shadow rays out of a dense medium end here, and computing the
+        // crossing first made almost half of those calls for nothing (thick
+        // peer scene: 97,895 crossings for 53,658 traversals). A walk whose
+        // next origin is already past the light's plane (a lamp on a null
+        // boundary) now plays the roulette too; unbiased either way.
+        if surface_end && i + 1 < 256 {
+            tr = segments.before_crossing(tr);
+            if max_component(tr) <= 0.0 {
+                return Rgb::ZERO;
+            }
+        }
+        let h = scene.geometry.surface_hit(h);
         medium = scene.medium_after(&h, d, medium);
         o = h.spawn_origin(d);
     }
