@@ -35,8 +35,7 @@
 //! a shadow ray ([`crate::integrator::transport`]).
 
 use super::tracking::{Event, track, track_cells};
-use super::weight::ROULETTE_BELOW;
-use super::weight::RunningWeight;
+use super::weight::{LazyControl, RunningWeight};
 use super::{FreeFlightEstimator, MediumStats, closed_form};
 use crate::math::{Ray, Rgb};
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
@@ -217,13 +216,10 @@ pub fn residual_min<D: DensityField>(
     let grid = het.majorant();
     let (mut lookups, mut viol) = (0u64, 0u64);
     // The estimate of the control times the residual so far, in f64 with the
-    // stopping rule of [`super::weight`]. `pending` is control depth
-    // (density x distance) not yet folded in.
+    // stopping rule of [`super::weight`], the control folded lazily.
     let mut w = RunningWeight::new(k_t);
     let mut u = Rgb::ONE;
-    let mut t_last = ta;
-    let mut pending = 0.0f64;
-    let fold_at = 1.0 / k_max as f64;
+    let mut control_fold = LazyControl::new(ta, k_max);
     let stopped = track_cells(
         grid,
         lr,
@@ -236,14 +232,8 @@ pub fn residual_min<D: DensityField>(
                 Event::Collision(c) => (c.t, c.cell),
                 Event::CellExit { t, cell } => (t, cell),
             };
-            pending += grid.min[cell] as f64 * (t as f64 - t_last as f64);
-            t_last = t;
-            if pending >= fold_at || w.max_abs() < ROULETTE_BELOW {
-                w.attenuate(pending);
-                pending = 0.0;
-                if !w.survives(s) {
-                    return Some(());
-                }
+            if !control_fold.advance(&mut w, grid.min[cell], t, s) {
+                return Some(());
             }
             let Event::Collision(c) = e else {
                 return None;
@@ -262,7 +252,7 @@ pub fn residual_min<D: DensityField>(
             }
         },
     );
-    w.attenuate(pending);
+    control_fold.finish(&mut w);
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
     let tau_min = grid.integrate(&grid.min, lr.o, lr.d, ta, tb);

@@ -49,7 +49,7 @@
 use super::MediumStats;
 use super::channels::Channels;
 use super::tracking::{Event, track_cells};
-use super::weight::{ROULETTE_BELOW, RunningWeight};
+use super::weight::{LazyControl, RunningWeight};
 use crate::medium::DensityField;
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
 use crate::medium::majorant::MajorantGrid;
@@ -120,15 +120,7 @@ pub fn transmittance<D: DensityField, C: Channels>(
     let ctrl = control.of(grid);
     let (mut lookups, mut viol) = (0u64, 0u64);
     let mut w = RunningWeight::new(k_t);
-    let mut t_last = ta;
-    // Control depth (density x distance) not yet folded into `w`. It is
-    // folded once it reaches 1 / k_max, and whenever the unfolded weight (an
-    // upper bound of the folded one) is below the roulette threshold; so a
-    // walk costs about one `exp` per unit of control optical depth, not one
-    // per collision or cell, and a walk alive at a lookup has a folded weight
-    // >= `ROULETTE_BELOW / e`.
-    let mut pending = 0.0f64;
-    let fold_at = 1.0 / k_max as f64;
+    let mut control_fold = LazyControl::new(ta, k_max);
     let stopped = track_cells(
         grid,
         lr,
@@ -141,14 +133,8 @@ pub fn transmittance<D: DensityField, C: Channels>(
                 Event::Collision(c) => (c.t, c.cell),
                 Event::CellExit { t, cell } => (t, cell),
             };
-            pending += ctrl[cell] as f64 * (t as f64 - t_last as f64);
-            t_last = t;
-            if pending >= fold_at || w.max_abs() < ROULETTE_BELOW {
-                w.attenuate(pending);
-                pending = 0.0;
-                if !w.survives(s) {
-                    return Some(());
-                }
+            if !control_fold.advance(&mut w, ctrl[cell], t, s) {
+                return Some(());
             }
             let Event::Collision(c) = e else {
                 return None;
@@ -162,7 +148,7 @@ pub fn transmittance<D: DensityField, C: Channels>(
             if w.apply(x) { Some(()) } else { None }
         },
     );
-    w.attenuate(pending);
+    control_fold.finish(&mut w);
     stats.density_lookups += lookups;
     stats.majorant_violations += viol;
     if stopped.is_some() {

@@ -188,3 +188,64 @@ mod tests {
         assert_eq!(grey_zero_k.value(), 1.0);
     }
 }
+
+/// The control transmittance of residual ratio tracking, folded into a
+/// [`RunningWeight`] lazily as the walk passes it (Novak et al. 2014's
+/// `T = T_c T_r`, with `T_c` applied piecewise instead of once at the end).
+///
+/// Control depth (density x distance) accumulates from event to event; it is
+/// folded once it reaches `1 / k_max` (one nat in the largest channel), and
+/// whenever the unfolded weight (an upper bound of the folded one) is below
+/// [`ROULETTE_BELOW`]. So a walk costs about one `exp` per unit of control
+/// optical depth, never overflows while the control underflows (no `inf *
+/// 0`), stops once the folded estimate is negligible, and a walk alive at a
+/// lookup has a folded weight >= `ROULETTE_BELOW / e`.
+#[derive(Clone, Copy, Debug)]
+pub struct LazyControl {
+    pending: f64,
+    t_last: f32,
+    fold_at: f64,
+}
+
+impl LazyControl {
+    /// A walk starting at distance `ta`, `k_max` the largest channel's
+    /// extinction per unit density.
+    #[inline]
+    pub fn new(ta: f32, k_max: f32) -> Self {
+        Self {
+            pending: 0.0,
+            t_last: ta,
+            fold_at: 1.0 / k_max as f64,
+        }
+    }
+
+    /// The walk has reached distance `t` through a stretch of control
+    /// density `control` (constant since the last event). Folds when due and
+    /// plays the roulette of [`RunningWeight::survives`] then; `false` when
+    /// the walk ends here with estimate 0.
+    #[inline]
+    pub fn advance<C: Channels>(
+        &mut self,
+        w: &mut RunningWeight<C>,
+        control: f32,
+        t: f32,
+        sampler: &mut Sampler,
+    ) -> bool {
+        self.pending += control as f64 * (t as f64 - self.t_last as f64);
+        self.t_last = t;
+        if self.pending >= self.fold_at || w.max_abs() < ROULETTE_BELOW {
+            w.attenuate(self.pending);
+            self.pending = 0.0;
+            if !w.survives(sampler) {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// Folds what is left at the end of the walk.
+    #[inline]
+    pub fn finish<C: Channels>(self, w: &mut RunningWeight<C>) {
+        w.attenuate(self.pending);
+    }
+}

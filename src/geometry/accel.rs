@@ -178,6 +178,14 @@ struct TrianglePlane {
     big_n: DVec3,
 }
 
+/// The terms of a ray's crossing with a [`TrianglePlane`] ([`TrianglePlane::terms`]).
+struct Terms {
+    w: DVec3,
+    num: f64,
+    den: f64,
+    den_err: f64,
+}
+
 impl TrianglePlane {
     #[inline]
     fn new(tri: [Vec3; 3]) -> Self {
@@ -190,21 +198,39 @@ impl TrianglePlane {
         }
     }
 
-    /// [`plane_crossing`] of this plane, whose triangle's first vertex is `v0`.
-    #[inline]
-    fn crossing(&self, v0: Vec3, o: Vec3, d: Vec3) -> Option<(f64, f64)> {
-        let (n, big_n) = (self.n, self.big_n);
+    /// The shared start of [`Self::crossing`] and [`Self::hit_distance`]:
+    /// `w = v0 - o`, `num = n . w`, `den = n . d` and the bound on `den`'s
+    /// rounding; `None` if the ray is parallel to the plane within that bound
+    /// (a NaN direction fails too).
+    #[inline(always)]
+    fn terms(&self, v0: Vec3, o: Vec3, d: Vec3) -> Option<Terms> {
         let w = v0.as_dvec3() - o.as_dvec3();
         let d = d.as_dvec3();
-        let num = n.dot(w);
-        let den = n.dot(d);
-        let den_err = gamma64(7) * big_n.dot(d.abs());
-        // (NaN, from a NaN direction, fails too.)
+        let num = self.n.dot(w);
+        let den = self.n.dot(d);
+        let den_err = gamma64(7) * self.big_n.dot(d.abs());
         if den.is_nan() || den.abs() <= den_err {
             return None;
         }
+        Some(Terms {
+            w,
+            num,
+            den,
+            den_err,
+        })
+    }
+
+    /// [`plane_crossing`] of this plane, whose triangle's first vertex is `v0`.
+    #[inline]
+    fn crossing(&self, v0: Vec3, o: Vec3, d: Vec3) -> Option<(f64, f64)> {
+        let Terms {
+            w,
+            num,
+            den,
+            den_err,
+        } = self.terms(v0, o, d)?;
         let t = num / den;
-        let num_err = gamma64(8) * big_n.dot(w.abs());
+        let num_err = gamma64(8) * self.big_n.dot(w.abs());
         // The bound is itself rounded: a relative 2^-40 covers that.
         let err = ((num_err + t.abs() * den_err) / (den.abs() - den_err) + gamma64(1) * t.abs())
             * (1.0 + 2f64.powi(-40));
@@ -231,16 +257,13 @@ impl TrianglePlane {
     ///   of 1.
     #[inline(always)]
     fn hit_distance(&self, v0: Vec3, o: Vec3, d: Vec3, t_min: f32, t_max: f32) -> Option<f32> {
-        let (n, big_n) = (self.n, self.big_n);
-        let w = v0.as_dvec3() - o.as_dvec3();
-        let d = d.as_dvec3();
-        let num = n.dot(w);
-        let den = n.dot(d);
-        let den_err = gamma64(7) * big_n.dot(d.abs());
+        let Terms {
+            w,
+            num,
+            den,
+            den_err,
+        } = self.terms(v0, o, d)?;
         let den_abs = den.abs();
-        if den.is_nan() || den_abs <= den_err {
-            return None;
-        }
         let num_signed = if den < 0.0 { -num } else { num };
         if num_signed >= t_max as f64 * den_abs * (1.0 + 2f64.powi(-30)) {
             return None;
@@ -253,7 +276,7 @@ impl TrianglePlane {
         if !(t32 > t_min && t32 < t_max) {
             return None;
         }
-        let num_err = gamma64(8) * big_n.dot(w.abs());
+        let num_err = gamma64(8) * self.big_n.dot(w.abs());
         let front = t * (1.0 - 2f64.powi(-39)) * (den_abs - den_err) > num_err + t * den_err;
         front.then_some(t32)
     }
