@@ -45,8 +45,10 @@ pub struct RenderOptions {
     /// Stop at the end of the pass that reaches this many seconds
     /// (overrides `render.time_limit`).
     pub time_limit_s: Option<f64>,
-    /// Samples per pixel per pass.
-    pub pass_size: PassSize,
+    /// Samples per pixel per pass; `None`: [`PassSize::Whole`] when the
+    /// render writes an image without a checkpoint or time limit (tile by
+    /// tile, no film: [`render::stream`]), else [`PassSize::Auto`].
+    pub pass_size: Option<PassSize>,
     /// Checkpoint file (written on SIGINT/SIGTERM, every
     /// `checkpoint_every_s`, and at the end).
     pub checkpoint: Option<PathBuf>,
@@ -246,15 +248,33 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
             return Err(usage(format!("{flag} {t}: must be > 0 seconds")));
         }
     }
-    if opts.pass_size == PassSize::Fixed(0) {
+    if opts.pass_size == Some(PassSize::Fixed(0)) {
         return Err(usage("--samples-per-pass 0: must be >= 1 (or auto)"));
     }
     Ok(())
 }
 
+/// Where a render starts.
+enum Start {
+    /// A fresh job (its film, if any, is made once the way of rendering is
+    /// chosen).
+    Fresh(Job),
+    /// The checkpoint being resumed.
+    Resumed(RenderState),
+}
+
+impl Start {
+    fn job(&self) -> &Job {
+        match self {
+            Start::Fresh(job) => job,
+            Start::Resumed(state) => &state.job,
+        }
+    }
+}
+
 /// The state to start from: a fresh job, or the checkpoint being resumed
 /// (checked against this scene and build).
-fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Result<RenderState> {
+fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Result<Start> {
     let Some(ckpt) = &opts.resume else {
         let samples = match opts.shard {
             Some(spec) => {
@@ -267,7 +287,7 @@ fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Re
             None => opts.samples.clone(),
         };
         let job = Job::new(scene, samples, opts.crop).map_err(usage)?;
-        return Ok(RenderState::new(job, scene.media.len()));
+        return Ok(Start::Fresh(job));
     };
     let (meta, _) = part::read_header(ckpt)?;
     if let Some(d) = identity.differences(&meta.identity, "this run", "the checkpoint") {
@@ -306,7 +326,7 @@ fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Re
         state.job =
             Job::with_size(job.width, job.height, spp, None, Some(job.crop)).map_err(usage)?;
     }
-    Ok(state)
+    Ok(Start::Resumed(state))
 }
 
 /// `voltrace render`: renders (or resumes) a job and writes its output.
@@ -327,21 +347,22 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         scene.settings.time_limit_s = opts.time_limit_s;
     }
     let identity = Identity::of(&scene);
-    let mut state = initial_state(opts, &scene, &identity)?;
+    let start = initial_state(opts, &scene, &identity)?;
+    let job = start.job().clone();
     let plan = OutputPlan::new(&opts.out.clone().unwrap_or_else(|| {
-        if state.job.samples == (0..state.job.spp) {
+        if job.samples == (0..job.spp) {
             PathBuf::from(format!("{}.exr", stem(opts)))
         } else {
-            part::default_name(&stem(opts), &state.job)
+            part::default_name(&stem(opts), &job)
         }
     }))?;
-    if state.job.samples != (0..state.job.spp) && plan.kind != OutputKind::Part {
+    if job.samples != (0..job.spp) && plan.kind != OutputKind::Part {
         return Err(usage(format!(
             "{}: a sample range ({}..{}) is a part of a render, not an image: write it as .npz \
              and combine the parts with `voltrace merge`",
             plan.path.display(),
-            state.job.samples.start,
-            state.job.samples.end
+            job.samples.start,
+            job.samples.end
         )));
     }
     let checkpoint = opts.checkpoint.clone().or(opts.resume.clone());
@@ -380,40 +401,75 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         None
     };
     let flag: Option<&AtomicBool> = sigs.as_ref().map(|s| s.flag.as_ref());
-    let finish = {
-        let mut write_checkpoint = |s: &RenderState| match &checkpoint {
-            Some(c) => part::write(c, s, &checkpoint_info),
-            None => Ok(()),
-        };
-        let mut controls = Controls {
-            time_limit_s: scene.settings.time_limit_s,
-            pass_size: opts.pass_size,
-            interrupt: flag,
-            checkpoint_every_s: opts.checkpoint_every_s.filter(|_| checkpoint.is_some()),
-            checkpoint: Some(&mut write_checkpoint),
-        };
-        let scene = &scene;
-        let state = &mut state;
-        let progress = progress.as_ref();
-        with_threads(opts.threads, move || {
-            render::pass::run(scene, state, &mut controls, progress)
-        })??
+    // Without a checkpoint, part file or time limit nothing needs the film
+    // between passes: by default each tile then takes all its samples at
+    // once and goes straight into the image (render::stream).
+    let pass_size = opts.pass_size.unwrap_or(
+        if checkpoint.is_none()
+            && scene.settings.time_limit_s.is_none()
+            && plan.kind != OutputKind::Part
+        {
+            PassSize::Whole
+        } else {
+            PassSize::Auto
+        },
+    );
+    let tile_at_a_time = pass_size == PassSize::Whole
+        && checkpoint.is_none()
+        && scene.settings.time_limit_s.is_none()
+        && plan.kind != OutputKind::Part;
+    let (mut out, state) = match start {
+        Start::Fresh(job) if tile_at_a_time => {
+            let scene = &scene;
+            let progress = progress.as_ref();
+            let out = with_threads(opts.threads, move || {
+                render::stream::run(scene, &job, flag, progress)
+            })?;
+            (out, None)
+        }
+        start => {
+            let mut state = match start {
+                Start::Fresh(job) => RenderState::new(job, scene.media.len()),
+                Start::Resumed(state) => state,
+            };
+            let finish = {
+                let mut write_checkpoint = |s: &RenderState| match &checkpoint {
+                    Some(c) => part::write(c, s, &checkpoint_info),
+                    None => Ok(()),
+                };
+                let mut controls = Controls {
+                    time_limit_s: scene.settings.time_limit_s,
+                    pass_size,
+                    interrupt: flag,
+                    checkpoint_every_s: opts.checkpoint_every_s.filter(|_| checkpoint.is_some()),
+                    checkpoint: Some(&mut write_checkpoint),
+                };
+                let scene = &scene;
+                let state = &mut state;
+                let progress = progress.as_ref();
+                with_threads(opts.threads, move || {
+                    render::pass::run(scene, state, &mut controls, progress)
+                })??
+            };
+            if let Some(c) = &checkpoint {
+                part::write(c, &state, &checkpoint_info)?;
+            }
+            let out = state.output(finish);
+            if plan.kind != OutputKind::Part {
+                // Only a part file is written from the film itself; an image
+                // is written from `out`, so the film (160 bytes per pixel)
+                // goes before the encoders allocate theirs.
+                state.release_film();
+            }
+            (out, Some(state))
+        }
     };
-    if let Some(c) = &checkpoint {
-        part::write(c, &state, &checkpoint_info)?;
-    }
-    let mut out = state.output(finish);
+    let finish = out.finish;
     let target = if finish == Finish::Interrupted {
         plan.partial()
     } else {
         plan
     };
-    if target.kind != OutputKind::Part {
-        // Only a part file is written from the film itself; an image is
-        // written from `out`, so the film (160 bytes per pixel) goes before
-        // the encoders allocate theirs.
-        state.release_film();
-    }
     render::attach_raymarch_error(&scene, &mut out);
     let mut meta = metadata(&scene, &out);
     if opts.no_timings {
@@ -424,7 +480,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         &target,
         &out,
         &meta,
-        &state,
+        state.as_ref(),
         &part_info,
         scene.settings.preview_exposure,
     )?;
@@ -468,7 +524,7 @@ fn write_output(
     plan: &OutputPlan,
     out: &render::RenderOutput,
     meta: &RenderMetadata,
-    state: &RenderState,
+    state: Option<&RenderState>,
     info: &Info,
     exposure: f32,
 ) -> Result<String> {
@@ -483,6 +539,8 @@ fn write_output(
             Ok(plan.path.display().to_string())
         }
         OutputKind::Part => {
+            let state =
+                state.expect("a part file is only planned for the pass loop, which keeps its film");
             part::write(&plan.path, state, info)?;
             Ok(plan.path.display().to_string())
         }
@@ -527,7 +585,7 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
         &plan,
         &out,
         &meta,
-        &merged.state,
+        Some(&merged.state),
         &part_info,
         info.preview_exposure,
     )?;

@@ -82,9 +82,12 @@ struct RenderArgs {
     /// every pixel keeps the same sample count.
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = parse_seconds)]
     time_limit: Option<f64>,
-    /// Samples per pixel per pass, or "auto" (default: adaptive passes of
-    /// about 2 to 60 s). Changes nothing in the image.
-    #[arg(long, value_name = "N|auto", allow_negative_numbers = true, value_parser = parse_pass_size)]
+    /// Samples per pixel per pass: N, "auto" (adaptive passes of about 2 to
+    /// 60 s, every pixel advancing together) or "all" (each tile takes all
+    /// its samples at once and goes straight into the image: 32 bytes per
+    /// pixel instead of 192). Default: "all", or "auto" with --checkpoint,
+    /// --resume, --time-limit or a .npz output. Changes nothing in the image.
+    #[arg(long, value_name = "N|auto|all", allow_negative_numbers = true, value_parser = parse_pass_size)]
     samples_per_pass: Option<PassSize>,
     /// Write a checkpoint here (a .npz part file) on SIGINT/SIGTERM, every
     /// --checkpoint-every seconds, and at the end.
@@ -189,12 +192,14 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
 }
 
 fn parse_pass_size(s: &str) -> Result<PassSize, String> {
-    if s == "auto" {
-        return Ok(PassSize::Auto);
+    match s {
+        "auto" => return Ok(PassSize::Auto),
+        "all" => return Ok(PassSize::Whole),
+        _ => {}
     }
     parse_positive_u32(s)
         .map(PassSize::Fixed)
-        .map_err(|_| format!("{s:?}: must be an integer >= 1 or \"auto\""))
+        .map_err(|_| format!("{s:?}: must be an integer >= 1, \"auto\" or \"all\""))
 }
 
 fn parse_progress(s: &str) -> Result<ProgressMode, String> {
@@ -373,7 +378,7 @@ fn render_options(a: RenderArgs) -> RenderOptions {
         quiet: a.quiet,
         progress: a.progress,
         time_limit_s: a.time_limit,
-        pass_size: a.samples_per_pass.unwrap_or_default(),
+        pass_size: a.samples_per_pass,
         checkpoint: a.checkpoint,
         checkpoint_every_s: a.checkpoint_every,
         resume: a.resume,

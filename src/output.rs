@@ -14,13 +14,12 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::{BufWriter, Cursor, Write};
+use std::io::{BufWriter, Cursor, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
 use exr::prelude as x;
 use x::{
-    AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Layer, LayerAttributes,
-    ReadChannels, ReadLayers, Text, WritableImage,
+    AttributeValue, Encoding, Layer, LayerAttributes, ReadChannels, ReadLayers, Text, WritableImage,
 };
 
 use crate::error::Error;
@@ -187,7 +186,15 @@ pub fn write_atomic_with(
         std::process::id()
     ));
     let result = (|| {
-        let mut f = BufWriter::with_capacity(1 << 20, File::create(&tmp)?);
+        // Readable too: a writer may read back what it wrote (the EXR
+        // header, to sort its attributes).
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)?;
+        let mut f = BufWriter::with_capacity(1 << 20, file);
         fill(&mut f)?;
         let f = f.into_inner().map_err(|e| e.into_error())?;
         f.sync_all()?;
@@ -343,8 +350,18 @@ impl OutputPlan {
     }
 }
 
-/// Encodes the image as EXR bytes (see [`write_exr`]).
+/// Encodes the image as EXR bytes (see [`write_exr`]; the same bytes).
 pub fn encode_exr(image: &Image, meta: &RenderMetadata) -> Result<Vec<u8>, String> {
+    check_exr_input(image, meta)?;
+    let mut buf = Cursor::new(Vec::new());
+    encode_exr_into(image, meta, &mut buf).map_err(|e| format!("EXR encoding failed: {e}"))?;
+    Ok(buf.into_inner())
+}
+
+/// Refuses what [`encode_exr_into`] cannot write: an inconsistent or empty
+/// image, or metadata extras that are empty, duplicated, reserved or too
+/// long.
+fn check_exr_input(image: &Image, meta: &RenderMetadata) -> Result<(), String> {
     image.check()?;
     if image.is_empty() {
         return Err(format!(
@@ -371,26 +388,58 @@ pub fn encode_exr(image: &Image, meta: &RenderMetadata) -> Result<Vec<u8>, Strin
             return Err(format!("metadata extra key '{k}' is longer than 246 bytes"));
         }
     }
+    Ok(())
+}
+
+/// Encodes a checked image ([`check_exr_input`]) into `w` from its start,
+/// then puts the header's attributes in name order
+/// ([`sort_header_attributes`], reading the header back from `w`).
+///
+/// The exr crate pulls the pixels block by block from a closure over the
+/// image, so nothing of the image's size is allocated here (an earlier
+/// version copied the eight channels out first, 32 bytes per pixel, and
+/// encoded into memory, another 10-30): written to a file, the EXR costs
+/// the blocks in flight.
+fn encode_exr_into<W: Read + Write + Seek>(
+    image: &Image,
+    meta: &RenderMetadata,
+    w: &mut W,
+) -> std::io::Result<()> {
+    let (start, end) = write_exr_unsorted(image, meta, w)?;
+    sort_header_attributes_in(w, start, end)
+}
+
+/// Writes the EXR at `w`'s position; returns where it starts and ends.
+fn write_exr_unsorted<W: Write + Seek>(
+    image: &Image,
+    meta: &RenderMetadata,
+    w: &mut W,
+) -> std::io::Result<(u64, u64)> {
     let size = (image.width as usize, image.height as usize);
-    let chan = |name: &str, v: Vec<f32>| AnyChannel::new(name, FlatSamples::F32(v));
-    let comp = |c: usize| image.mean.iter().map(|p| p[c]).collect::<Vec<_>>();
-    let var = |c: usize| image.variance.iter().map(|p| p[c]).collect::<Vec<_>>();
-    let list = smallvec_of(vec![
-        chan(channels::R, comp(0)),
-        chan(channels::G, comp(1)),
-        chan(channels::B, comp(2)),
-        chan(channels::VARIANCE_R, var(0)),
-        chan(channels::VARIANCE_G, var(1)),
-        chan(channels::VARIANCE_B, var(2)),
-        chan(
-            channels::SAMPLES,
-            image.samples.iter().map(|&n| n as f32).collect(),
-        ),
-        chan(
-            channels::NONFINITE,
-            image.nonfinite.iter().map(|&n| n as f32).collect(),
-        ),
-    ]);
+    let width = image.width as usize;
+    let pixels = x::SpecificChannels::build()
+        .with_channel(channels::R)
+        .with_channel(channels::G)
+        .with_channel(channels::B)
+        .with_channel(channels::VARIANCE_R)
+        .with_channel(channels::VARIANCE_G)
+        .with_channel(channels::VARIANCE_B)
+        .with_channel(channels::SAMPLES)
+        .with_channel(channels::NONFINITE)
+        .with_pixel_fn(|p: x::Vec2<usize>| {
+            let i = p.y() * width + p.x();
+            let (m, v) = (image.mean[i], image.variance[i]);
+            (
+                m[0],
+                m[1],
+                m[2],
+                v[0],
+                v[1],
+                v[2],
+                image.samples[i] as f32,
+                image.nonfinite[i] as f32,
+            )
+        });
     let mut attrs = LayerAttributes {
         software_name: Some(text(&format!("voltrace {}", meta.version))),
         ..LayerAttributes::default()
@@ -407,16 +456,43 @@ pub fn encode_exr(image: &Image, meta: &RenderMetadata) -> Result<Vec<u8>, Strin
         line_order: x::LineOrder::Increasing,
         ..Encoding::FAST_LOSSLESS
     };
-    let layer = Layer::new(size, attrs, encoding, AnyChannels::sort(list));
-    let image = x::Image::from_layer(layer);
-    let mut buf = Cursor::new(Vec::new());
-    image
+    let layer = Layer::new(size, attrs, encoding, pixels);
+    let start = w.stream_position()?;
+    x::Image::from_layer(layer)
         .write()
-        .to_buffered(&mut buf)
-        .map_err(|e| format!("EXR encoding failed: {e}"))?;
-    let mut bytes = buf.into_inner();
-    sort_header_attributes(&mut bytes)?;
-    Ok(bytes)
+        .to_buffered(&mut *w)
+        .map_err(|e| match e {
+            x::Error::Io(e) => e,
+            e => std::io::Error::other(e.to_string()),
+        })?;
+    let end = w.stream_position()?;
+    Ok((start, end))
+}
+
+/// [`sort_header_attributes`] on the EXR file written at `start..end` of
+/// `w`, leaving `w` at `end`.
+fn sort_header_attributes_in<W: Read + Write + Seek>(
+    w: &mut W,
+    start: u64,
+    end: u64,
+) -> std::io::Result<()> {
+    // The header is a few kilobytes; read more only if it is longer.
+    let mut len = (64 << 10).min(end - start);
+    loop {
+        let mut head = vec![0u8; len as usize];
+        w.seek(SeekFrom::Start(start))?;
+        w.read_exact(&mut head)?;
+        match sort_header_attributes(&mut head) {
+            Ok(()) => {
+                w.seek(SeekFrom::Start(start))?;
+                w.write_all(&head)?;
+                w.seek(SeekFrom::Start(end))?;
+                return Ok(());
+            }
+            Err(_) if len < end - start => len = (2 * len).min(end - start),
+            Err(m) => return Err(std::io::Error::other(m)),
+        }
+    }
 }
 
 /// Puts the attributes of a single-part EXR header in name order, in place.
@@ -469,18 +545,18 @@ fn sort_header_attributes(bytes: &mut [u8]) -> Result<(), String> {
     Ok(())
 }
 
-fn smallvec_of<T>(v: Vec<T>) -> x::SmallVec<[T; 4]> {
-    x::SmallVec::from_vec(v)
-}
-
 /// Writes the render output EXR: channels `R`, `G`, `B` (mean radiance),
 /// `variance.R/G/B` (variance of the pixel mean), `samples` and `nonfinite`
 /// (counts as f32), all 32-bit float, ZIP compressed (lossless); header
 /// attributes from `meta` (see [`attributes`]). Atomic: on any error an
 /// existing file at `path` is left untouched.
 pub fn write_exr(path: &Path, image: &Image, meta: &RenderMetadata) -> Result<(), Error> {
-    let bytes = encode_exr(image, meta).map_err(|m| file_error(path, m))?;
-    write_atomic(path, &bytes)
+    check_exr_input(image, meta).map_err(|m| file_error(path, m))?;
+    write_atomic_with(path, |w| {
+        let (start, end) = write_exr_unsorted(image, meta, w)?;
+        w.flush()?;
+        sort_header_attributes_in(w.get_mut(), start, end)
+    })
 }
 
 /// Reads an EXR written by [`write_exr`], or any scan-line or tiled EXR whose

@@ -8,6 +8,9 @@
 //! - [`pass`]: the pass loop: tiles over rayon, every pixel of the window gets
 //!   samples `[a, b)` per pass; time limit, interruption, periodic checkpoints.
 //! - [`schedule`]: how many samples each pass takes.
+//! - [`stream`]: the tile-at-a-time render (each tile its whole sample range,
+//!   developed into the image at once; no film), for renders that write an
+//!   image and need no checkpoint, part file or time limit.
 //! - [`part`]: the part / checkpoint file (NumPy `.npz`), its format
 //!   documented once there, next to its reader and writer ([`npz`] does the
 //!   `.npy` encoding).
@@ -31,6 +34,7 @@ pub mod part;
 pub mod pass;
 pub mod schedule;
 pub mod state;
+pub mod stream;
 pub mod threads;
 
 pub use job::Job;
@@ -172,18 +176,16 @@ pub fn samples_per_pixel(scene: &Scene) -> u32 {
     }
 }
 
-/// Renders the whole image at the scene's samples per pixel, in adaptive
-/// passes on the current rayon pool.
+/// Renders the whole image at the scene's samples per pixel, tile by tile
+/// on the current rayon pool ([`stream`]: the same bits as the pass loop,
+/// without its film).
 ///
 /// Panics if the scene asks for more than
 /// [`crate::film::binned::MAX_SAMPLES`] samples per pixel (the CLI checks
 /// this with a clear error: [`Job::new`]).
 pub fn render(scene: &Scene, progress: &dyn Progress) -> RenderOutput {
     let job = Job::full(scene).unwrap_or_else(|e| panic!("{e}"));
-    let mut state = RenderState::new(job, scene.media.len());
-    let finish = pass::run(scene, &mut state, &mut Controls::default(), progress)
-        .unwrap_or_else(|e| panic!("render without checkpoints cannot fail: {e}"));
-    let mut out = state.output(finish);
+    let mut out = stream::run(scene, &job, None, progress);
     attach_raymarch_error(scene, &mut out);
     out
 }

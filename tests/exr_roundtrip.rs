@@ -203,6 +203,47 @@ fn large_exr_encodes_to_the_same_bytes_every_time() {
     }
 }
 
+/// The file is encoded block by block straight into the temporary file and
+/// its header sorted there, reading the header back (in 64 KiB steps): the
+/// same bytes as the in-memory encoding, also for a header longer than one
+/// step, and the same header order whatever the insertion order.
+#[test]
+fn the_streamed_file_equals_the_in_memory_encoding() {
+    let d = dir("streamed");
+    let im = image();
+    let mut long = meta();
+    // Attributes that make the header about 150 KiB, in an order the sort
+    // must change.
+    for k in ["zz", "mm", "aa"] {
+        long.extra.push((k.into(), "x".repeat(50_000)));
+    }
+    for (i, m) in [meta(), long].iter().enumerate() {
+        let p = d.join(format!("s{i}.exr"));
+        write_exr(&p, &im, m).unwrap();
+        let bytes = std::fs::read(&p).unwrap();
+        assert!(
+            bytes == voltrace::output::encode_exr(&im, m).unwrap(),
+            "{i}"
+        );
+        let (back, attrs) = read_exr(&p).unwrap();
+        assert_eq!(back, im);
+        let names: Vec<&String> = attrs.iter().map(|(k, _)| k).collect();
+        assert!(names.is_sorted());
+        if i == 1 {
+            assert!(bytes.len() > 150_000);
+            // The header's attribute names come sorted in the file itself.
+            let at = |k: &str| {
+                bytes
+                    .windows(k.len())
+                    .position(|w| w == k.as_bytes())
+                    .unwrap()
+            };
+            assert!(at("voltrace.aa") < at("voltrace.mm") && at("voltrace.mm") < at("voltrace.zz"));
+        }
+    }
+    assert!(leftovers(&d).is_empty());
+}
+
 #[test]
 fn nan_times_leave_the_timing_attributes_out() {
     let d = dir("no_timings");

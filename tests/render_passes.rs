@@ -1,15 +1,18 @@
 //! Passes: an image of N samples per pixel is bitwise the same however the
-//! passes are sized and for any thread count; a crop equals its window of the
-//! full render; a time limit stops at the end of a pass with the same sample
-//! count in every pixel. Library and binary.
+//! passes are sized and for any thread count, and the same as the
+//! tile-at-a-time render's (no film); a crop equals its window of the full
+//! render; a time limit stops at the end of a pass with the same sample count
+//! in every pixel. Library and binary.
 
 mod common;
 
 use common::{bytes, exr_attribute, run_ok, tmp_dir};
+use std::sync::atomic::{AtomicBool, Ordering};
 use voltrace::app::{load_scene, with_threads};
 use voltrace::film::Rect;
 use voltrace::output::{RenderMetadata, attributes, encode_exr};
-use voltrace::render::{self, Controls, Finish, Job, NoProgress, PassSize, RenderState};
+
+use voltrace::render::{self, Controls, Finish, Job, NoProgress, PassSize, Progress, RenderState};
 use voltrace::scene::{Overrides, Scene};
 
 fn scene(spp: u32) -> Scene {
@@ -84,6 +87,82 @@ fn pass_sizes_and_thread_counts_give_the_same_bytes() {
 }
 
 #[test]
+fn the_tile_at_a_time_render_equals_the_pass_loop() {
+    let s = scene(16);
+    // A window that cuts tiles and a sample range that is not the whole.
+    let crop = Rect {
+        x0: 5,
+        y0: 3,
+        x1: 34,
+        y1: 20,
+    };
+    for job in [
+        Job::full(&s).unwrap(),
+        Job::new(&s, Some(3..11), Some(crop)).unwrap(),
+    ] {
+        let (passes, f) = run(&s, job.clone(), PassSize::Fixed(3), 2);
+        assert_eq!(f, Finish::Complete);
+        let reference = passes.output(f);
+        for threads in [1, 2, 3] {
+            let out = with_threads(Some(threads), || {
+                render::stream::run(&s, &job, None, &NoProgress)
+            })
+            .unwrap();
+            assert_eq!(out.finish, Finish::Complete);
+            assert!(out.image == reference.image, "{threads} threads, {job:?}");
+            assert_eq!(out.counters, passes.counters, "{threads} threads");
+            assert_eq!(out.spp_done, reference.spp_done);
+            assert_eq!(out.nonfinite, reference.nonfinite);
+            assert_eq!(out.overflow_pixels, reference.overflow_pixels);
+        }
+    }
+    // The comparison can fail: another seed gives another image.
+    let mut other = scene(16);
+    other.settings.seed = 1;
+    let out = render::stream::run(&other, &Job::full(&other).unwrap(), None, &NoProgress);
+    assert!(out.image != render::render(&s, &NoProgress).image);
+}
+
+/// Sets the interrupt flag once the first tile is done.
+struct InterruptAfterFirstTile<'a>(&'a AtomicBool);
+
+impl Progress for InterruptAfterFirstTile<'_> {
+    fn advance(&self, _n: u64) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+#[test]
+fn an_interrupted_tile_at_a_time_render_keeps_whole_tiles() {
+    let s = scene(8);
+    let job = Job::full(&s).unwrap();
+    let full = render::render(&s, &NoProgress).image;
+    let flag = AtomicBool::new(false);
+    let out = with_threads(Some(1), || {
+        render::stream::run(&s, &job, Some(&flag), &InterruptAfterFirstTile(&flag))
+    })
+    .unwrap();
+    assert_eq!(out.finish, Finish::Interrupted);
+    assert_eq!(out.spp_done, (0, 8));
+    let done: Vec<usize> = (0..out.image.len())
+        .filter(|&i| out.image.samples[i] > 0)
+        .collect();
+    // One thread: exactly the first tile (16 x 16 pixels) was rendered, and
+    // its pixels are those of the full render.
+    assert_eq!(done.len(), 16 * 16);
+    for &i in &done {
+        assert_eq!(out.image.samples[i], 8);
+        assert_eq!(out.image.mean[i], full.mean[i]);
+        assert_eq!(out.image.variance[i], full.variance[i]);
+    }
+    assert_eq!(out.counters.paths, 16 * 16 * 8);
+    // Set before the start: nothing is rendered.
+    let out = render::stream::run(&s, &job, Some(&flag), &NoProgress);
+    assert_eq!((out.finish, out.spp_done), (Finish::Interrupted, (0, 0)));
+    assert!(out.image.samples.iter().all(|&n| n == 0));
+}
+
+#[test]
 fn a_crop_equals_its_window_of_the_full_render() {
     let s = scene(6);
     let (full, _) = run(&s, Job::full(&s).unwrap(), PassSize::Fixed(3), 2);
@@ -155,20 +234,24 @@ fn the_binary_writes_the_same_file_for_any_pass_size_and_thread_count() {
         "--no-timings",
     ];
     let mut files = Vec::new();
-    for (i, (pass, threads)) in [("12", "1"), ("1", "2"), ("7", "3"), ("auto", "2")]
-        .iter()
-        .enumerate()
+    // "" is the default (tile at a time, like "all").
+    for (i, (pass, threads)) in [
+        ("12", "1"),
+        ("1", "2"),
+        ("7", "3"),
+        ("auto", "2"),
+        ("all", "3"),
+        ("", "2"),
+    ]
+    .iter()
+    .enumerate()
     {
         let name = format!("p{i}.exr");
         let mut args = base.to_vec();
-        args.extend([
-            "--samples-per-pass",
-            pass,
-            "--threads",
-            threads,
-            "--out",
-            &name,
-        ]);
+        if !pass.is_empty() {
+            args.extend(["--samples-per-pass", pass]);
+        }
+        args.extend(["--threads", threads, "--out", &name]);
         run_ok(&d, &args);
         files.push(bytes(&d.join(&name)));
     }

@@ -214,6 +214,23 @@ impl PixelStats {
         (DVec3::from_array(m), DVec3::from_array(v))
     }
 
+    /// The pixel as the image stores it: mean and variance of the mean in
+    /// `f32` (a finite `f64` value too large for `f32` becomes infinity and
+    /// sets [`DevelopedPixel::overflow`]), and the counts. Every way of
+    /// making an image ([`Film::develop`], the tile-at-a-time render of
+    /// [`crate::render::stream`]) develops pixels with this one function.
+    pub fn develop(&self) -> DevelopedPixel {
+        let (m, v) = self.mean_and_variance();
+        let (mean, variance) = (m.as_vec3().to_array(), v.as_vec3().to_array());
+        DevelopedPixel {
+            mean,
+            variance,
+            samples: self.count,
+            nonfinite: self.nonfinite,
+            overflow: mean.iter().chain(&variance).any(|c| c.is_infinite()),
+        }
+    }
+
     /// Mean over the channels with a positive mean of a cheap estimate of
     /// the relative standard error, and the number of such channels (for
     /// progress reports).
@@ -232,6 +249,22 @@ impl PixelStats {
         }
         (sum, n)
     }
+}
+
+/// One pixel of an [`Image`], developed from its [`PixelStats`]
+/// ([`PixelStats::develop`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DevelopedPixel {
+    /// Mean radiance per channel.
+    pub mean: [f32; 3],
+    /// Variance of the mean per channel.
+    pub variance: [f32; 3],
+    /// Finite samples.
+    pub samples: u32,
+    /// Dropped non-finite samples.
+    pub nonfinite: u32,
+    /// Whether a finite `f64` mean or variance overflowed `f32`.
+    pub overflow: bool,
 }
 
 /// A rectangle of pixels `[x0, x1) x [y0, y1)`.
@@ -516,15 +549,11 @@ impl Film {
             .map(|(y, (((mean, variance), samples), nonfinite))| {
                 let mut overflow = 0u64;
                 for x in 0..mean.len() {
-                    let p = self.pixel(x as u32, y as u32);
-                    let (m, v) = p.mean_and_variance();
-                    let (mf, vf) = (m.as_vec3().to_array(), v.as_vec3().to_array());
-                    if mf.iter().chain(&vf).any(|c| c.is_infinite()) {
-                        overflow += 1;
-                    }
-                    mean[x] = mf;
-                    variance[x] = vf;
-                    samples[x] = p.count;
+                    let p = self.pixel(x as u32, y as u32).develop();
+                    overflow += p.overflow as u64;
+                    mean[x] = p.mean;
+                    variance[x] = p.variance;
+                    samples[x] = p.samples;
                     nonfinite[x] = p.nonfinite;
                 }
                 overflow

@@ -235,7 +235,7 @@ fn run_pass(
 /// Adds samples `range` to every pixel of a tile whose film rectangle is
 /// `rect`; `origin` is the crop window's corner in the image. Returns the
 /// number of pixel samples taken.
-fn render_tile(
+pub(super) fn render_tile(
     scene: &Scene,
     rect: Rect,
     pixels: &mut [PixelStats],
@@ -255,7 +255,7 @@ fn render_tile(
 }
 
 /// Sum and count of the per-channel relative-error estimates of `pixels`.
-fn pixels_error(pixels: &[PixelStats]) -> (f64, u64) {
+pub(super) fn pixels_error(pixels: &[PixelStats]) -> (f64, u64) {
     pixels.iter().fold((0.0, 0), |(s, c), p| {
         let (a, b) = p.relative_error_estimate();
         (s + a, c + b as u64)

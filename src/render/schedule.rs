@@ -24,6 +24,11 @@ pub enum PassSize {
     /// A fixed number of samples per pixel per pass (the last pass may be
     /// smaller).
     Fixed(u32),
+    /// One pass of the whole range (`--samples-per-pass all`). A render that
+    /// writes an image without a checkpoint or time limit then runs tile by
+    /// tile without a film ([`super::stream`]); the CLI's default when none
+    /// of those is asked for.
+    Whole,
 }
 
 /// Shortest pass aimed at, seconds.
@@ -68,6 +73,7 @@ impl Schedule {
     ) -> u32 {
         let n = match (self.size, self.rate) {
             (PassSize::Fixed(n), _) => n,
+            (PassSize::Whole, _) => remaining,
             (PassSize::Auto, None) => 1,
             (PassSize::Auto, Some(rate)) => {
                 let mut t = (elapsed_s / 10.0)
@@ -130,6 +136,13 @@ mod tests {
         // A large serial overhead stretches the passes.
         s.record(64, 8.0, 1.0, 0.05);
         assert_eq!(s.next(10_000, 1.0, None, None), 40);
+    }
+
+    #[test]
+    fn whole_takes_the_rest() {
+        let s = Schedule::new(PassSize::Whole);
+        assert_eq!(s.next(100, 0.0, Some(0.0), None), 100);
+        assert_eq!(s.next(1, 0.0, None, None), 1);
     }
 
     #[test]

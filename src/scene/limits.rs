@@ -5,7 +5,7 @@
 //!
 //! | key | limit | why |
 //! |---|---|---|
-//! | `render.width`, `render.height`, `--resolution` | 16384 per side, 2^25 = 33,554,432 pixels | the film and the developed image peak at about 192 bytes per pixel (6.4 GB at the limit); 8K UHD (7680 x 4320) fits |
+//! | `render.width`, `render.height`, `--resolution` | 16384 per side, 2^25 = 33,554,432 pixels | an image render peaks at about 41 bytes per pixel (1.4 GB at the limit); one with a checkpoint, part file or time limit keeps the film too, about 192 (6.4 GB); 8K UHD (7680 x 4320) fits |
 //! | `render.spp`, `--spp` | 2^24 = 16,777,216 | the EXR `samples` layer stores counts as 32-bit floats, exact up to 2^24 |
 //! | `raymarch.subpixels` | 64 per axis | 4096 rays per pixel; `subpixels^2` must also stay below the spp limit |
 //! | `raymarch.light_points` | 64 per edge | `k^2` = 4096 shadow rays per light triangle at every step |
@@ -82,7 +82,8 @@ pub fn image(key_w: &str, key_h: &str, w: u32, h: u32) -> Result<(), KeyError> {
             w,
             format!(
                 "{w} x {h} = {pixels} pixels; at most {MAX_PIXELS} are allowed (a render peaks at \
-                 about 192 bytes per pixel; 8K UHD, 7680 x 4320, fits)"
+                 about 41 bytes per pixel, 192 with a checkpoint, part file or time limit; 8K \
+                 UHD, 7680 x 4320, fits)"
             ),
         ));
     }
