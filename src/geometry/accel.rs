@@ -104,7 +104,9 @@ struct Shear {
 }
 
 /// A triangle's vertices by coordinate (structure of arrays): lane `i` of
-/// `x`, `y`, `z` is vertex `i`, lane 3 is 0. The watertight test transforms
+/// `x`, `y`, `z` is vertex `i`, lane 3 repeats vertex 0 (its edge function
+/// is an exact 0 and is never read; a 0 there made lane 3 `-origin`, and a
+/// tiny origin component then gave subnormal products). The watertight test transforms
 /// the three vertices with one set of 4-wide operations instead of six
 /// 3-wide dot products (each a multiply and two horizontal adds); 48 bytes,
 /// as `[Vec3A; 3]`.
@@ -119,9 +121,9 @@ impl TriangleSoa {
     #[inline]
     fn new(t: [Vec3; 3]) -> Self {
         Self {
-            x: Vec4::new(t[0].x, t[1].x, t[2].x, 0.0),
-            y: Vec4::new(t[0].y, t[1].y, t[2].y, 0.0),
-            z: Vec4::new(t[0].z, t[1].z, t[2].z, 0.0),
+            x: Vec4::new(t[0].x, t[1].x, t[2].x, t[0].x),
+            y: Vec4::new(t[0].y, t[1].y, t[2].y, t[0].y),
+            z: Vec4::new(t[0].z, t[1].z, t[2].z, t[0].z),
         }
     }
 

@@ -396,13 +396,45 @@ fn next_float(x: f32, sign: f32) -> f32 {
 /// Rendering", 4th ed., sec. 6.8.6 (offsetting by the point's error bound
 /// along the normal, then rounding away), with this crate's own bound for
 /// `p`. Trace the new ray with `t_min = 0`.
+///
+/// No component of the origin is tiny ([`off_tiny`]): a point on a plane
+/// through 0 (a floor at y = 0) has an error bound of 0 there, and rounding
+/// its 0 one float away gave the smallest subnormal, 1.4e-45. Every ray
+/// from such a point then fed subnormals into its sheared vertices and slab
+/// distances, and x86 cores take a slow microcode assist for subnormal
+/// operands: on the peer fog scene (a floor at y = 0) that was a third of
+/// the render time (docs/BENCHMARKS.md).
 #[inline]
 pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
     let k = 2.0 * ng.abs().dot(p_error);
     let moved = p + n * k;
-    let away = |q: f32, n: f32| if n == 0.0 { q } else { next_float(q, n) };
+    let away = |q: f32, n: f32| off_tiny(if n == 0.0 { q } else { next_float(q, n) }, n);
     Vec3::new(away(moved.x, n.x), away(moved.y, n.y), away(moved.z, n.z))
+}
+
+/// Origin components smaller than this (2^-100, 7.9e-31) and not 0 are
+/// moved to it ([`off_tiny`]). Large enough that the origin's coordinate
+/// times a shear factor or reciprocal direction (|x| >= 2^-26, all but
+/// nearly axis-aligned rays) is a normal float; small enough that no
+/// geometry resolves it (a unit scene scaled by 1e-4 has f32 spacing 1e-11
+/// near its features).
+const ORIGIN_FLOOR: f32 = 1.0 / (1u128 << 100) as f32;
+
+/// `q` if it is 0 or at least [`ORIGIN_FLOOR`] in magnitude; else
+/// `ORIGIN_FLOOR` with the sign of `sign` (further from `q` in that
+/// direction), or 0 if `sign` is 0 (a coordinate along which the surface's
+/// normal has no component: moving it does not change the distance to the
+/// plane).
+#[inline]
+fn off_tiny(q: f32, sign: f32) -> f32 {
+    if q == 0.0 || q.abs() >= ORIGIN_FLOOR {
+        q
+    } else if sign != 0.0 {
+        ORIGIN_FLOOR.copysign(sign)
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]
@@ -423,13 +455,43 @@ mod tests {
             for dir in [ng, -ng] {
                 let q = offset_ray_origin(p, err, ng, dir);
                 assert!((q - p).dot(dir) > 0.0, "{p:?} {dir:?}");
-                // A few ulps of the largest coordinate, and at the origin a
-                // few subnormals.
-                let ulp = (p.abs().max_element() * f32::EPSILON).max(1e-44);
+                // A few ulps of the largest coordinate, and at the origin
+                // the floor of origin components.
+                let ulp = (p.abs().max_element() * f32::EPSILON).max(ORIGIN_FLOOR);
                 let ulps = (q - p).abs() / ulp;
                 assert!(ulps.max_element() <= 4.0, "{p:?}: {ulps:?} ulps");
             }
         }
+    }
+
+    /// A point on a plane through 0 (error bound 0 in that coordinate) used
+    /// to leave at the smallest subnormal, which made every ray from a floor
+    /// at y = 0 take x86's slow path for subnormal operands.
+    #[test]
+    fn origins_off_planes_through_zero_are_not_tiny() {
+        let up = Vec3::Y;
+        let tiny = |c: f32| c != 0.0 && c.abs() < ORIGIN_FLOOR;
+        for (p, err) in [
+            (Vec3::new(0.3, 0.0, -2.0), Vec3::new(1e-8, 0.0, 1e-7)),
+            (Vec3::ZERO, Vec3::ZERO),
+            (Vec3::new(1e-40, -1e-41, 3.0), Vec3::new(0.0, 0.0, 1e-7)),
+            (Vec3::new(0.0, 1e-35, 0.0), Vec3::ZERO),
+        ] {
+            for dir in [up, -up, Vec3::new(0.6, 0.8, 0.0)] {
+                let q = offset_ray_origin(p, err, up, dir);
+                assert!(!q.to_array().into_iter().any(tiny), "{p:?} -> {q:?}");
+                let side = if dir.y > 0.0 { 1.0 } else { -1.0 };
+                assert!((q.y - p.y) * side > 0.0, "{p:?} {dir:?} -> {q:?}");
+                assert_eq!((q.x, q.z), (if tiny(p.x) { 0.0 } else { p.x }, p.z));
+            }
+        }
+        assert_eq!(ORIGIN_FLOOR, 2f32.powi(-100));
+        assert_eq!(off_tiny(1e-40, 1.0), ORIGIN_FLOOR);
+        assert_eq!(off_tiny(-1e-33, 1.0), ORIGIN_FLOOR);
+        assert_eq!(off_tiny(1e-33, -1.0), -ORIGIN_FLOOR);
+        assert_eq!(off_tiny(1e-40, 0.0), 0.0);
+        assert_eq!(off_tiny(0.0, 1.0), 0.0);
+        assert_eq!(off_tiny(0.25, 1.0), 0.25);
     }
 
     #[test]
