@@ -1,11 +1,13 @@
 //! Interruption: the real binary, stopped by SIGINT or killed with SIGKILL
 //! after a periodic checkpoint, resumes to an image bitwise equal to an
-//! uninterrupted render, and never touches an existing output file.
+//! uninterrupted render, and never touches an existing output file; without
+//! a checkpoint (tile at a time) SIGINT keeps whole tiles.
 
 mod common;
 
+use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, ExitStatus};
+use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
@@ -136,6 +138,73 @@ fn sigint_writes_checkpoint_and_partial_image_and_resume_is_bit_identical() {
     assert!(
         bytes(&d.join("out.exr")) == *reference(),
         "resumed render differs"
+    );
+}
+
+/// Without a checkpoint an image render runs tile at a time: SIGINT keeps
+/// the tiles that were finished (all their samples: the uninterrupted
+/// render's pixels, bit for bit) and leaves the rest at 0 samples, in
+/// `out.partial.exr`; `out.exr` is not touched.
+#[test]
+fn sigint_without_checkpoint_keeps_whole_tiles() {
+    let d = tmp_dir("interrupt_tiles");
+    let old = old_outputs(&d);
+    let mut a: Vec<String> = args("out.exr").into_iter().filter(|s| s != "-q").collect();
+    a.extend(["--progress", "json"].map(String::from));
+    let mut child = voltrace(&d)
+        .args(&a)
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start voltrace");
+    let mut lines = BufReader::new(child.stderr.take().unwrap()).lines();
+    // The start line comes before the first tile; 5000 spp take seconds.
+    loop {
+        let line = lines
+            .next()
+            .expect("stderr ended before the start")
+            .unwrap();
+        if line.contains("\"event\":\"start\"") {
+            break;
+        }
+    }
+    kill(&child, "-INT");
+    let rest: Vec<String> = lines.map_while(Result::ok).collect();
+    let status = wait(&mut child);
+    assert_eq!(status.code(), Some(130), "{status}: {rest:?}");
+    for (p, content) in &old {
+        assert_eq!(&bytes(p), content, "{} was touched", p.display());
+    }
+    let partial = d.join("out.partial.exr");
+    assert_eq!(
+        exr_attribute(&partial, attributes::STATUS).unwrap(),
+        "interrupted"
+    );
+    let (im, _) = voltrace::output::read_exr(&partial).unwrap();
+    std::fs::write(d.join("ref.exr"), reference()).unwrap();
+    let (full, _) = voltrace::output::read_exr(&d.join("ref.exr")).unwrap();
+    let (mut done, mut empty) = (0, 0);
+    for (ty, tx) in [(0, 0), (0, 1), (1, 0), (1, 1)] {
+        let tile: Vec<usize> = (ty * 16..(ty * 16 + 16).min(24))
+            .flat_map(|y| (tx * 16..tx * 16 + 16).map(move |x| y * 32 + x))
+            .collect();
+        let n = im.samples[tile[0]];
+        assert!(n == 0 || n == 5000, "tile ({tx}, {ty}): {n} samples");
+        for &i in &tile {
+            assert_eq!(im.samples[i], n, "tile ({tx}, {ty}) is not whole");
+            if n > 0 {
+                assert_eq!(im.mean[i], full.mean[i]);
+                assert_eq!(im.variance[i], full.variance[i]);
+            }
+        }
+        if n > 0 { done += 1 } else { empty += 1 }
+    }
+    assert!(
+        empty > 0,
+        "{done} tiles done, none skipped: the signal came too late"
+    );
+    assert_eq!(
+        exr_attribute(&partial, attributes::SPP_REACHED).unwrap(),
+        "0"
     );
 }
 
