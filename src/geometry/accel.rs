@@ -540,7 +540,10 @@ impl Accel {
         if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
-        let shear = Shear::new(ray);
+        // The shear (two divisions) waits for the first leaf: the bounded
+        // queries of homogeneous media (a free-flight length) mostly end at
+        // the root's node test.
+        let mut shear: Option<Shear> = None;
         let nray = NodeRay::new(ray);
         let mut best: Option<Hit> = None;
         let mut best_t = t_max;
@@ -553,6 +556,7 @@ impl Accel {
             nray.node_hits(node, t_min, best_t, state.oct_inv4),
             {
                 let id = state.primitive_id as usize;
+                let shear = shear.get_or_insert_with(|| Shear::new(ray));
                 if let Some((t, b1, b2)) =
                     shear.intersect(&self.tris[id], || self.planes[id], t_min, best_t)
                 {
@@ -574,7 +578,7 @@ impl Accel {
         if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return false;
         }
-        let shear = Shear::new(ray);
+        let mut shear: Option<Shear> = None;
         let nray = NodeRay::new(ray);
         let mut found = false;
         let mut state = self.bvh.new_traversal(ray.d.into());
@@ -588,6 +592,7 @@ impl Accel {
                 {
                     let id = state.primitive_id as usize;
                     if shear
+                        .get_or_insert_with(|| Shear::new(ray))
                         .intersect(&self.tris[id], || self.planes[id], t_min, t_max)
                         .is_some()
                     {
