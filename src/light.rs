@@ -33,7 +33,7 @@ pub enum Light {
 }
 
 /// An emissive mesh.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct AreaLight {
     /// Index of the mesh in the scene geometry.
     pub mesh: u32,
@@ -47,6 +47,20 @@ pub struct AreaLight {
     pub radiance: Rgb,
     /// Emits from both sides.
     pub two_sided: bool,
+}
+
+/// Every field, the CDF as a digest (see [`crate::digest`]).
+impl std::fmt::Debug for AreaLight {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("AreaLight")
+            .field("mesh", &self.mesh)
+            .field("first_prim", &self.first_prim)
+            .field("cdf", &crate::digest::F32Summary(&self.cdf))
+            .field("area", &self.area)
+            .field("radiance", &self.radiance)
+            .field("two_sided", &self.two_sided)
+            .finish()
+    }
 }
 
 /// A light sample as seen from a reference point.

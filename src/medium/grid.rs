@@ -15,11 +15,23 @@ use super::density::DensityField;
 use crate::math::Vec3;
 
 /// A density grid (one channel, `f32`, values >= 0).
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct VoxelGrid {
     res: [u32; 3],
     data: Vec<f32>,
     max_value: f32,
+}
+
+/// The resolution, the maximum and a digest of the values (not the values:
+/// see [`crate::digest`]).
+impl std::fmt::Debug for VoxelGrid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VoxelGrid")
+            .field("res", &self.res)
+            .field("data", &crate::digest::F32Summary(&self.data))
+            .field("max_value", &self.max_value)
+            .finish()
+    }
 }
 
 impl VoxelGrid {
@@ -170,6 +182,23 @@ impl DensityField for VoxelGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The `Debug` form (which the render identity hashes) sees a one-ulp
+    /// change of one voxel, without printing the values.
+    #[test]
+    fn debug_form_digests_every_value() {
+        let data: Vec<f32> = (0..4 * 5 * 6).map(|i| i as f32 * 0.5).collect();
+        let a = VoxelGrid::new([4, 5, 6], data.clone()).unwrap();
+        let mut changed = data;
+        changed[77] = f32::from_bits(changed[77].to_bits() + 1);
+        let b = VoxelGrid::new([4, 5, 6], changed).unwrap();
+        let (da, db) = (format!("{a:?}"), format!("{b:?}"));
+        assert_ne!(da, db);
+        assert!(
+            da.contains("120 f32, blake3 ") && !da.contains("38.5"),
+            "{da}"
+        );
+    }
 
     fn test_grid() -> VoxelGrid {
         let res = [3u32, 2, 4];

@@ -67,7 +67,7 @@ pub struct MajorantSegment {
 }
 
 /// Per-cell density bounds over the unit cube.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub struct MajorantGrid {
     res: u32,
     /// Upper bound of the density per cell.
@@ -76,6 +76,19 @@ pub struct MajorantGrid {
     pub min: Vec<f32>,
     /// Sampled mean density per cell.
     pub mean: Vec<f32>,
+}
+
+/// The resolution and digests of the bounds (see [`crate::digest`]).
+impl std::fmt::Debug for MajorantGrid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        use crate::digest::F32Summary;
+        f.debug_struct("MajorantGrid")
+            .field("res", &self.res)
+            .field("max", &F32Summary(&self.max))
+            .field("min", &F32Summary(&self.min))
+            .field("mean", &F32Summary(&self.mean))
+            .finish()
+    }
 }
 
 impl MajorantGrid {
