@@ -418,7 +418,9 @@ pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
 /// times a shear factor or reciprocal direction (|x| >= 2^-26, all but
 /// nearly axis-aligned rays) is a normal float; small enough that no
 /// geometry resolves it (a unit scene scaled by 1e-4 has f32 spacing 1e-11
-/// near its features).
+/// near its features). It is an absolute distance, but below every scale
+/// f32 geometry works at: the watertight edge functions multiply two
+/// coordinates, which underflow for scenes smaller than about 1e-19.
 const ORIGIN_FLOOR: f32 = 1.0 / (1u128 << 100) as f32;
 
 /// `q` if it is 0 or at least [`ORIGIN_FLOOR`] in magnitude; else
