@@ -404,20 +404,15 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     // Without a checkpoint, part file or time limit nothing needs the film
     // between passes: by default each tile then takes all its samples at
     // once and goes straight into the image (render::stream).
-    let pass_size = opts.pass_size.unwrap_or(
-        if checkpoint.is_none()
-            && scene.settings.time_limit_s.is_none()
-            && plan.kind != OutputKind::Part
-        {
-            PassSize::Whole
-        } else {
-            PassSize::Auto
-        },
-    );
-    let tile_at_a_time = pass_size == PassSize::Whole
-        && checkpoint.is_none()
-        && scene.settings.time_limit_s.is_none()
-        && plan.kind != OutputKind::Part;
+    let needs_film = checkpoint.is_some()
+        || scene.settings.time_limit_s.is_some()
+        || plan.kind == OutputKind::Part;
+    let pass_size = opts.pass_size.unwrap_or(if needs_film {
+        PassSize::Auto
+    } else {
+        PassSize::Whole
+    });
+    let tile_at_a_time = pass_size == PassSize::Whole && !needs_film;
     let (mut out, state) = match start {
         Start::Fresh(job) if tile_at_a_time => {
             let scene = &scene;

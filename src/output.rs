@@ -354,11 +354,13 @@ impl OutputPlan {
 pub fn encode_exr(image: &Image, meta: &RenderMetadata) -> Result<Vec<u8>, String> {
     check_exr_input(image, meta)?;
     let mut buf = Cursor::new(Vec::new());
-    encode_exr_into(image, meta, &mut buf).map_err(|e| format!("EXR encoding failed: {e}"))?;
+    write_exr_unsorted(image, meta, &mut buf)
+        .and_then(|(start, end)| sort_header_attributes_in(&mut buf, start, end))
+        .map_err(|e| format!("EXR encoding failed: {e}"))?;
     Ok(buf.into_inner())
 }
 
-/// Refuses what [`encode_exr_into`] cannot write: an inconsistent or empty
+/// Refuses what [`write_exr_unsorted`] cannot write: an inconsistent or empty
 /// image, or metadata extras that are empty, duplicated, reserved or too
 /// long.
 fn check_exr_input(image: &Image, meta: &RenderMetadata) -> Result<(), String> {
@@ -391,25 +393,16 @@ fn check_exr_input(image: &Image, meta: &RenderMetadata) -> Result<(), String> {
     Ok(())
 }
 
-/// Encodes a checked image ([`check_exr_input`]) into `w` from its start,
-/// then puts the header's attributes in name order
-/// ([`sort_header_attributes`], reading the header back from `w`).
+/// Writes a checked image ([`check_exr_input`]) as EXR at `w`'s position,
+/// its header's attributes in the exr crate's order (put in name order
+/// afterwards by [`sort_header_attributes_in`]); returns where it starts and
+/// ends.
 ///
 /// The exr crate pulls the pixels block by block from a closure over the
 /// image, so nothing of the image's size is allocated here (an earlier
 /// version copied the eight channels out first, 32 bytes per pixel, and
 /// encoded into memory, another 10-30): written to a file, the EXR costs
 /// the blocks in flight.
-fn encode_exr_into<W: Read + Write + Seek>(
-    image: &Image,
-    meta: &RenderMetadata,
-    w: &mut W,
-) -> std::io::Result<()> {
-    let (start, end) = write_exr_unsorted(image, meta, w)?;
-    sort_header_attributes_in(w, start, end)
-}
-
-/// Writes the EXR at `w`'s position; returns where it starts and ends.
 fn write_exr_unsorted<W: Write + Seek>(
     image: &Image,
     meta: &RenderMetadata,

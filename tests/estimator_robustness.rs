@@ -207,6 +207,29 @@ fn lookup_bound(
     (r_max / rho_min) * (nats + 1.0)
 }
 
+/// Runs `estimate` 100 times, adds its mean density lookups per estimate
+/// (with their standard error) to `report` under `label`, and fails unless
+/// the mean is within 4 standard errors of `bound`.
+fn check_lookups(
+    report: &mut String,
+    label: &str,
+    bound: f64,
+    mut estimate: impl FnMut(&mut MediumStats),
+) {
+    let mut lookups = Moments::default();
+    for _ in 0..100 {
+        let mut stats = MediumStats::default();
+        estimate(&mut stats);
+        lookups.push(stats.density_lookups as f64);
+    }
+    *report += &format!(
+        "{label}: {:.1} +- {:.1} lookups/estimate, bound {bound:.1}\n",
+        lookups.mean(),
+        lookups.stderr()
+    );
+    assert!(lookups.mean() <= bound + 4.0 * lookups.stderr(), "{report}");
+}
+
 #[test]
 fn dense_media_give_zero_after_a_bounded_number_of_lookups() {
     // Slabs of optical depth ~3e4 and ~3e8. Before: residual ratio tracking
@@ -233,20 +256,11 @@ fn dense_media_give_zero_after_a_bounded_number_of_lookups() {
                         None => h.majorant().max[c],
                         Some(ctrl) => residual_bound(h.majorant(), ctrl.of(h.majorant()), c),
                     });
-                    let mut lookups = Moments::default();
-                    for _ in 0..100 {
-                        let mut stats = MediumStats::default();
-                        let t = transmittance(est, &m, &ray, 0.0, 4.0, &mut s, &mut stats);
-                        assert_eq!(t, Rgb::ZERO, "{fname} {} tau {tau} {est:?}", kind.name());
-                        lookups.push(stats.density_lookups as f64);
-                    }
-                    report += &format!(
-                        "{fname} {} tau {tau:e} {est:?}: {:.1} +- {:.1} lookups/estimate, bound {bound:.1}\n",
-                        kind.name(),
-                        lookups.mean(),
-                        lookups.stderr()
-                    );
-                    assert!(lookups.mean() <= bound + 4.0 * lookups.stderr(), "{report}");
+                    let label = format!("{fname} {} tau {tau:e} {est:?}", kind.name());
+                    check_lookups(&mut report, &label, bound, |stats| {
+                        let t = transmittance(est, &m, &ray, 0.0, 4.0, &mut s, stats);
+                        assert_eq!(t, Rgb::ZERO, "{label}");
+                    });
                 }
             }
         }
@@ -564,21 +578,12 @@ fn null_scattering_shadow_estimates_stop_in_dense_media() {
                             g.max[c]
                         }
                     });
-                    let mut lookups = Moments::default();
-                    for _ in 0..100 {
-                        let mut stats = MediumStats::default();
-                        let t = nsmis::transmittance(ff, &m, &ray, 0.0, 4.0, &mut s, &mut stats);
-                        assert_eq!(t.tr, Rgb::ZERO, "{fname} {} tau {tau} {ff:?}", kind.name());
+                    let label = format!("nsmis {fname} {} tau {tau:e} {ff:?}", kind.name());
+                    check_lookups(&mut report, &label, bound, |stats| {
+                        let t = nsmis::transmittance(ff, &m, &ray, 0.0, 4.0, &mut s, stats);
+                        assert_eq!(t.tr, Rgb::ZERO, "{label}");
                         assert!(t.uni.is_finite() && t.light.is_finite(), "{t:?}");
-                        lookups.push(stats.density_lookups as f64);
-                    }
-                    report += &format!(
-                        "nsmis {fname} {} tau {tau:e} {ff:?}: {:.1} +- {:.1} lookups/estimate, bound {bound:.1}\n",
-                        kind.name(),
-                        lookups.mean(),
-                        lookups.stderr()
-                    );
-                    assert!(lookups.mean() <= bound + 4.0 * lookups.stderr(), "{report}");
+                    });
                 }
             }
         }
