@@ -36,6 +36,7 @@
 
 pub mod app;
 pub mod camera;
+pub mod cpu;
 pub mod digest;
 pub mod error;
 pub mod estimator;

@@ -313,6 +313,11 @@ struct CompareArgs {
 }
 
 fn main() -> ExitCode {
+    let missing = voltrace::cpu::missing_features();
+    if !missing.is_empty() {
+        eprintln!("error: {}", voltrace::cpu::unsupported_message(&missing));
+        return ExitCode::FAILURE;
+    }
     let cli = Cli::parse();
     let done = |r: voltrace::error::Result<()>| r.map(|()| RenderStatus::Done);
     let result = match cli.command {
