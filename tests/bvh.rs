@@ -12,7 +12,8 @@ use std::path::PathBuf;
 
 use voltrace::geometry::shapes::{box_mesh, icosphere, quad, uv_sphere};
 use voltrace::geometry::{
-    Accel, Geometry, Mesh, Transform, barycentric_point, load_obj, offset_ray_origin, write_obj,
+    Accel, Crossing, Crossings, Geometry, Mesh, Transform, barycentric_point, load_obj,
+    offset_ray_origin, write_obj,
 };
 use voltrace::math::{Ray, Vec3};
 use voltrace::sampling::Sampler;
@@ -102,11 +103,29 @@ fn compare(accel: &Accel, tris: &[[Vec3; 3]], ray: &Ray, t_min: f32, t_max: f32)
         _ => false,
     };
     let occ_ok = occluded == want.is_some();
-    (!agree || !occ_ok).then(|| {
+    // Every crossing in range, gathered in one traversal: the same set of
+    // (t, triangle) as the triangle test on each triangle alone.
+    let mut buf = vec![Crossing::default(); tris.len() + 1];
+    let found = accel.crossings(ray, t_min, t_max, &mut buf, |_| false);
+    let mut gathered: Vec<(u32, u32)> = match found {
+        Crossings::Found(n) => buf[..n].iter().map(|c| (c.prim, c.t.to_bits())).collect(),
+        _ => Vec::new(),
+    };
+    gathered.sort_unstable();
+    let each: Vec<(u32, u32)> = (0..tris.len())
+        .filter_map(|i| {
+            Accel::intersect_brute_force(&tris[i..=i], ray, t_min, t_max)
+                .map(|h| (i as u32, h.t.to_bits()))
+        })
+        .collect();
+    let crossings_ok = matches!(found, Crossings::Found(_)) && gathered == each;
+    (!agree || !occ_ok || !crossings_ok).then(|| {
         format!(
-            "ray o={:?} d={:?} t_min={t_min:e} t_max={t_max:e}: bvh={got:?} brute={want:?} occluded={occluded}",
+            "ray o={:?} d={:?} t_min={t_min:e} t_max={t_max:e}: bvh={got:?} brute={want:?} occluded={occluded} crossings={} of {}",
             ray.o.to_array(),
-            ray.d.to_array()
+            ray.d.to_array(),
+            gathered.len(),
+            each.len()
         )
     })
 }
@@ -185,6 +204,45 @@ fn closest_hit_and_occlusion_match_brute_force() {
     let h = g.intersect(&ray, 0.0, f32::INFINITY).unwrap();
     let a = accel.intersect(&ray, 0.0, f32::INFINITY).unwrap();
     assert_eq!((h.t, h.prim), (a.t, a.prim));
+}
+
+#[test]
+fn crossings_stop_at_a_blocker_and_at_a_full_buffer() {
+    // Five parallel quads at z = 1..5, a ray along +z through all of them.
+    let quads: Vec<Mesh> = (1..=5)
+        .map(|k| {
+            quad(
+                Vec3::new(-1.0, -1.0, k as f32),
+                Vec3::X * 2.0,
+                Vec3::Y * 2.0,
+            )
+        })
+        .collect();
+    let g = Geometry::new(&quads).unwrap();
+    let accel = Accel::new(g.triangles());
+    let ray = Ray::new(Vec3::new(0.3, 0.2, 0.0), Vec3::Z);
+    let mut buf = [Crossing::default(); 8];
+    let Crossings::Found(n) = accel.crossings(&ray, 0.0, f32::INFINITY, &mut buf, |_| false) else {
+        panic!("expected all five crossings")
+    };
+    let mut ts: Vec<f32> = buf[..n].iter().map(|c| c.t).collect();
+    ts.sort_by(f32::total_cmp);
+    assert_eq!(ts, [1.0, 2.0, 3.0, 4.0, 5.0]);
+    // Bounded: only those strictly inside (1.5, 4).
+    let Crossings::Found(n) = accel.crossings(&ray, 1.5, 4.0, &mut buf, |_| false) else {
+        panic!()
+    };
+    assert_eq!(n, 2);
+    // A blocker anywhere on the way ends the query.
+    let quad3 = g.mesh_prims(2);
+    let blocked = accel.crossings(&ray, 0.0, f32::INFINITY, &mut buf, |p| quad3.contains(&p));
+    assert_eq!(blocked, Crossings::Blocked);
+    // ... but not one beyond t_max.
+    let before = accel.crossings(&ray, 0.0, 2.5, &mut buf, |p| quad3.contains(&p));
+    assert_eq!(before, Crossings::Found(2));
+    // Four slots for five crossings.
+    let full = accel.crossings(&ray, 0.0, f32::INFINITY, &mut buf[..4], |_| false);
+    assert_eq!(full, Crossings::Overflow);
 }
 
 #[test]

@@ -1,5 +1,6 @@
 //! The Russian roulette on shadow transmittance (integrator/transport.rs,
-//! `shadow_roulette`): unbiased, and it saves the traversals past a null
+//! `shadow_roulette`): unbiased in both shadow walks, and in the walk that
+//! casts one query per interface it saves the traversals past a null
 //! interface that a nearly extinguished shadow ray would make.
 //!
 //! Scene: two null-bounded homogeneous boxes on the x axis, a point light
@@ -14,7 +15,7 @@ use voltrace::estimator::TransmittanceEstimator;
 use voltrace::integrator::Counters;
 use voltrace::integrator::transport::{
     SHADOW_ROULETTE_BELOW, ShadowEnd, ShadowSegments, shadow_roulette, shadow_transmittance,
-    walk_segments,
+    walk_one_by_one, walk_segments,
 };
 use voltrace::math::{Ray, Rgb, Vec3};
 use voltrace::sampling::Sampler;
@@ -94,7 +95,10 @@ fn agrees((mean, se, _): (f64, f64, f64)) -> bool {
 }
 
 #[test]
-fn roulette_is_unbiased_and_saves_traversals() {
+fn roulette_is_unbiased_in_the_gathered_walk() {
+    // The walk gathers all four crossings in one traversal, then plays the
+    // roulette before box B's segment (the running product e^{-3.2} is
+    // below the threshold there).
     let scene = scene();
     let a = scene.medium_names.iter().position(|n| n == "a").unwrap() as u32;
     assert!(truth() < 0.05 && (-3.2f64).exp() < SHADOW_ROULETTE_BELOW as f64);
@@ -109,6 +113,61 @@ fn roulette_is_unbiased_and_saves_traversals() {
             true,
             s,
             c,
+        )
+    });
+    assert!(agrees(r), "mean {} +- {} against {}", r.0, r.1, truth());
+    assert_eq!(r.2, 1.0, "one traversal per estimate");
+}
+
+/// Closed-form segments with the renderer's roulette, for the walk that
+/// casts one query per interface (`walk_one_by_one`, which the renderer
+/// uses past `GATHERED_CROSSINGS` crossings).
+struct Honest<'a> {
+    scene: &'a Scene,
+    sampler: &'a mut Sampler,
+}
+
+impl ShadowSegments for Honest<'_> {
+    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, c: &mut Counters) -> Rgb {
+        closed_form(self.scene, m, ray, t_end, c)
+    }
+    fn before_crossing(&mut self, tr: Rgb) -> Rgb {
+        if tr.x < SHADOW_ROULETTE_BELOW {
+            shadow_roulette(tr, self.sampler.next_f32())
+        } else {
+            tr
+        }
+    }
+}
+
+fn closed_form(scene: &Scene, m: u32, _: &Ray, t_end: f32, _: &mut Counters) -> Rgb {
+    let s = match &scene.media[m as usize] {
+        voltrace::medium::Medium::Homogeneous(h) => h.sigma_t(),
+        _ => unreachable!(),
+    };
+    Rgb::new(
+        (-s.x * t_end).exp(),
+        (-s.y * t_end).exp(),
+        (-s.z * t_end).exp(),
+    )
+}
+
+#[test]
+fn roulette_is_unbiased_and_saves_traversals_one_query_at_a_time() {
+    let scene = scene();
+    let a = scene.medium_names.iter().position(|n| n == "a").unwrap() as u32;
+    let r = estimate(&scene, 200_000, |s, c| {
+        walk_one_by_one(
+            &scene,
+            ORIGIN,
+            Vec3::X,
+            ShadowEnd::Distance(DIST),
+            Some(a),
+            c,
+            &mut Honest {
+                scene: &scene,
+                sampler: s,
+            },
         )
     });
     assert!(agrees(r), "mean {} +- {} against {}", r.0, r.1, truth());
@@ -134,17 +193,8 @@ struct Forgetful<'a> {
 }
 
 impl ShadowSegments for Forgetful<'_> {
-    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, _: &mut Counters) -> Rgb {
-        let s = match &self.scene.media[m as usize] {
-            voltrace::medium::Medium::Homogeneous(h) => h.sigma_t(),
-            _ => unreachable!(),
-        };
-        let _ = ray;
-        Rgb::new(
-            (-s.x * t_end).exp(),
-            (-s.y * t_end).exp(),
-            (-s.z * t_end).exp(),
-        )
+    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, c: &mut Counters) -> Rgb {
+        closed_form(self.scene, m, ray, t_end, c)
     }
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         let q = tr.x / SHADOW_ROULETTE_BELOW;

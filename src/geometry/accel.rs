@@ -65,6 +65,27 @@ pub struct Hit {
     pub b2: f32,
 }
 
+/// One triangle crossed by a ray ([`Accel::crossings`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Crossing {
+    /// Ray parameter of the crossing, as [`Hit::t`].
+    pub t: f32,
+    /// Index of the triangle in the list the accelerator was built from.
+    pub prim: u32,
+}
+
+/// What [`Accel::crossings`] found.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Crossings {
+    /// This many crossings, the first entries of the buffer, unsorted.
+    Found(usize),
+    /// A triangle for which the `blocks` test was true (the others found so
+    /// far are in the buffer, but the list is incomplete).
+    Blocked,
+    /// More crossings than the buffer holds (the list is incomplete).
+    Overflow,
+}
+
 /// A BVH over a fixed list of triangles, answering closest-hit and any-hit
 /// (occlusion) queries. Immutable after construction and `Sync`: one instance
 /// serves every render thread.
@@ -604,6 +625,64 @@ impl Accel {
             );
         }
         found
+    }
+
+    /// Every triangle crossed with `t_min < t < t_max`, in no particular
+    /// order, written to `out` (a shadow ray's null interfaces, gathered in
+    /// one traversal instead of one closest-hit query per interface).
+    /// Stops at the first triangle for which `blocks(prim)` is true
+    /// ([`Crossings::Blocked`]: an opaque occluder, after which the others do
+    /// not matter), or when `out` is full and one more is found
+    /// ([`Crossings::Overflow`]). The same triangle test as
+    /// [`Accel::intersect`], so a triangle is in the list iff a closest-hit
+    /// query over a range holding only its crossing would report it.
+    pub fn crossings(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Crossing],
+        mut blocks: impl FnMut(u32) -> bool,
+    ) -> Crossings {
+        if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
+            return Crossings::Found(0);
+        }
+        let mut shear: Option<Shear> = None;
+        let nray = NodeRay::new(ray);
+        let mut n = 0;
+        let mut result = None;
+        let mut state = self.bvh.new_traversal(ray.d.into());
+        let mut node;
+        'search: {
+            obvhs::traverse!(
+                self.bvh,
+                node,
+                state,
+                nray.node_hits(node, t_min, t_max, state.oct_inv4),
+                {
+                    let id = state.primitive_id as usize;
+                    if let Some((t, _, _)) = shear.get_or_insert_with(|| Shear::new(ray)).intersect(
+                        &self.tris[id],
+                        || self.planes[id],
+                        t_min,
+                        t_max,
+                    ) {
+                        let prim = self.prims[id];
+                        if blocks(prim) {
+                            result = Some(Crossings::Blocked);
+                            break 'search;
+                        }
+                        let Some(slot) = out.get_mut(n) else {
+                            result = Some(Crossings::Overflow);
+                            break 'search;
+                        };
+                        *slot = Crossing { t, prim };
+                        n += 1;
+                    }
+                }
+            );
+        }
+        result.unwrap_or(Crossings::Found(n))
     }
 
     /// Brute force over all triangles, without the tree: the test oracle for

@@ -34,7 +34,7 @@ use std::ops::Range;
 
 use glam::Vec3;
 
-pub use accel::{Accel, Hit, plane_crossing};
+pub use accel::{Accel, Crossing, Crossings, Hit, plane_crossing};
 pub use mesh::{Mesh, SignedVolume};
 pub use obj::{load_obj, parse_obj, write_obj};
 pub use transform::Transform;
@@ -287,6 +287,20 @@ impl Geometry {
     /// a point sampled on an area light).
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         self.accel.occluded(ray, t_min, t_max)
+    }
+
+    /// Every triangle crossed with `t_min < t < t_max`, unsorted, up to the
+    /// first one `blocks` (see [`Accel::crossings`]).
+    #[inline]
+    pub fn crossings(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Crossing],
+        blocks: impl FnMut(u32) -> bool,
+    ) -> Crossings {
+        self.accel.crossings(ray, t_min, t_max, out, blocks)
     }
 
     /// Completes a raw [`Hit`] (point, normals, mesh).

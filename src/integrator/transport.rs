@@ -4,7 +4,7 @@
 use super::Counters;
 use crate::estimator::nsmis::TrackedTransmittance;
 use crate::estimator::{self, TransmittanceEstimator};
-use crate::geometry::SurfaceHit;
+use crate::geometry::{Crossing, Crossings, SurfaceHit};
 use crate::light::Light;
 use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec2, Vec3, max_component};
@@ -34,9 +34,11 @@ pub trait ShadowSegments {
     fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, counters: &mut Counters) -> Rgb;
 
     /// The transmittance to go on with, given the product `tr` so far, just
-    /// before the walk traverses the scene again past a null interface: `tr`
-    /// itself, or an unbiased Russian roulette on it ([`shadow_roulette`]),
-    /// whose zero ends the walk without that traversal.
+    /// past a null interface: before the next medium segment is estimated
+    /// (the gathered walk of [`walk_segments`]), or before the scene is
+    /// traversed again ([`walk_one_by_one`]). `tr` itself, or an unbiased
+    /// Russian roulette on it ([`shadow_roulette`]), whose zero ends the walk
+    /// without that work.
     #[inline]
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         tr
@@ -51,8 +53,8 @@ impl<F: FnMut(u32, &Ray, f32, &mut Counters) -> Rgb> ShadowSegments for F {
 }
 
 /// Below this running transmittance (its largest channel), a Monte Carlo
-/// shadow ray plays Russian roulette before each further traversal
-/// ([`shadow_roulette`]).
+/// shadow ray plays Russian roulette past each null interface, before a
+/// further medium segment or traversal ([`shadow_roulette`]).
 pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 
 /// Unbiased Russian roulette on a shadow ray's running transmittance `tr`
@@ -63,9 +65,10 @@ pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 /// returned and `u` is not needed (the caller draws it only below).
 ///
 /// In a thick medium the segment to the boundary has `tr = e^{-50 d}`,
-/// typically far below 1e-3, and the traversal from the boundary to the
-/// light would be made for nothing in almost every case (docs/BENCHMARKS.md,
-/// lever 1). Russian roulette is Arvo and Kirk's (1990, "Particle Transport
+/// typically far below 1e-3, and whatever follows (a further medium's
+/// estimate, or in [`walk_one_by_one`] the traversal from the boundary to
+/// the light) would be paid for nothing in almost every case
+/// (docs/BENCHMARKS.md, lever 1). Russian roulette is Arvo and Kirk's (1990, "Particle Transport
 /// and Image Synthesis"), here on the running transmittance, with a survival
 /// probability in proportion to it, so that survivors all carry the
 /// threshold.
@@ -99,16 +102,119 @@ pub fn walk_transmittance(
 }
 
 /// [`walk_transmittance`] with the segments given by a [`ShadowSegments`],
-/// which may also play a roulette before each traversal past a null
-/// interface.
+/// which may also play a roulette before going on past a null interface.
+///
+/// One traversal gathers every triangle between the origin and the end
+/// ([`Geometry::crossings`](crate::geometry::Geometry::crossings)), stopping
+/// at the first opaque one (zero); the medium segments between the sorted
+/// crossings are then estimated in order. A shadow ray from a medium inside a
+/// null boundary to a lamp outside it costs one traversal instead of one per
+/// interface plus one, and no hit record, ray offset or light-plane distance
+/// per interface (issue 11). A walk crossing more than
+/// [`GATHERED_CROSSINGS`] triangles goes back to one closest-hit query per
+/// interface from the origin ([`walk_one_by_one`]; nothing has been drawn
+/// from the sampler by then).
 pub fn walk_segments(
+    scene: &Scene,
+    origin: Vec3,
+    d: Vec3,
+    end: ShadowEnd,
+    medium: Option<u32>,
+    counters: &mut Counters,
+    mut segments: impl ShadowSegments,
+) -> Rgb {
+    match walk_gathered(scene, origin, d, end, medium, counters, &mut segments) {
+        Some(tr) => tr,
+        None => walk_one_by_one(scene, origin, d, end, medium, counters, &mut segments),
+    }
+}
+
+/// The crossings one shadow traversal gathers ([`walk_segments`]): enough for
+/// a ray through several closed boundaries (two per boundary), on the stack.
+pub const GATHERED_CROSSINGS: usize = 16;
+
+/// [`walk_segments`] from the crossings of one traversal; `None` if they are
+/// more than [`GATHERED_CROSSINGS`].
+///
+/// The crossings are sorted by `t` (then triangle index, so ties are broken
+/// the same way every time), and the medium after each is chosen by the
+/// side it is crossed from ([`Scene::medium_after_prim`]), so two triangles
+/// crossed at one point (a shared edge) leave the same medium. Segment `i`
+/// is estimated on a ray from `origin + t_i d`; the roulette is played
+/// before each segment in a medium after the first.
+fn walk_gathered<S: ShadowSegments>(
     scene: &Scene,
     origin: Vec3,
     d: Vec3,
     end: ShadowEnd,
     mut medium: Option<u32>,
     counters: &mut Counters,
-    mut segments: impl ShadowSegments,
+    segments: &mut S,
+) -> Option<Rgb> {
+    let ray = Ray::new(origin, d);
+    let t_end = match end {
+        ShadowEnd::Distance(dist) => dist,
+        ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
+            Some(t) => t,
+            // The light's plane is not ahead: nothing is left between.
+            None => return Some(Rgb::ONE),
+        },
+    };
+    let mut buf = [Crossing::default(); GATHERED_CROSSINGS];
+    counters.rays += 1;
+    let n = match scene
+        .geometry
+        .crossings(&ray, 0.0, t_end, &mut buf, |prim| scene.is_opaque(prim))
+    {
+        Crossings::Found(n) => n,
+        Crossings::Blocked => return Some(Rgb::ZERO),
+        Crossings::Overflow => return None,
+    };
+    let crossings = &mut buf[..n];
+    crossings.sort_unstable_by(|a, b| a.t.total_cmp(&b.t).then(a.prim.cmp(&b.prim)));
+    let mut tr = Rgb::ONE;
+    let mut start = 0.0f32;
+    for i in 0..=n {
+        let stop = crossings.get(i).map_or(t_end, |c| c.t);
+        if let Some(m) = medium {
+            let seg_ray = if i == 0 {
+                ray
+            } else {
+                Ray::new(ray.at(start), d)
+            };
+            tr *= segments.segment(m, &seg_ray, stop - start, counters);
+            if max_component(tr) <= 0.0 {
+                return Some(Rgb::ZERO);
+            }
+        }
+        let Some(c) = crossings.get(i) else {
+            break;
+        };
+        medium = scene.medium_after_prim(c.prim, d, medium);
+        start = c.t;
+        if medium.is_some() {
+            tr = segments.before_crossing(tr);
+            if max_component(tr) <= 0.0 {
+                return Some(Rgb::ZERO);
+            }
+        }
+    }
+    Some(tr)
+}
+
+/// [`walk_segments`] by one closest-hit query per interface, each from the
+/// previous hit's spawn origin, with the roulette before each traversal
+/// past a null interface: the walk for rays crossing more triangles than
+/// [`walk_gathered`] holds (public as the tests' second way to the same
+/// transmittance).
+pub fn walk_one_by_one<S: ShadowSegments>(
+    scene: &Scene,
+    origin: Vec3,
+    d: Vec3,
+    end: ShadowEnd,
+    mut medium: Option<u32>,
+    counters: &mut Counters,
+    segments: &mut S,
 ) -> Rgb {
     let target = match end {
         ShadowEnd::Distance(dist) => dist.is_finite().then(|| origin + d * dist),
@@ -185,10 +291,10 @@ pub fn walk_segments(
 /// `medium`, through media and null interfaces (see
 /// [`walk_transmittance`]). Each medium segment is estimated with
 /// `estimator` (homogeneous media always use the closed form); with
-/// `use_media = false` media are ignored (the `path` integrator). Before each
-/// traversal past a null interface the running product plays
-/// [`shadow_roulette`] (unbiased), so a ray already nearly extinguished by a
-/// medium rarely traverses the scene again.
+/// `use_media = false` media are ignored (the `path` integrator). Past each
+/// null interface, before a further medium segment (or traversal), the
+/// running product plays [`shadow_roulette`] (unbiased), so a ray already
+/// nearly extinguished by a medium rarely pays for more.
 #[allow(clippy::too_many_arguments)]
 pub fn shadow_transmittance(
     scene: &Scene,

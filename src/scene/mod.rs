@@ -71,20 +71,42 @@ pub struct Scene {
     pub warnings: Vec<String>,
 }
 
+impl Surface {
+    /// The medium past this surface for a ray whose direction has dot
+    /// product `facing` with the geometric normal (negative: entering the
+    /// interior), coming from `current`.
+    #[inline]
+    fn medium_after(&self, facing: f32, current: Option<u32>) -> Option<u32> {
+        if !self.is_interface {
+            current
+        } else if facing < 0.0 {
+            self.interior
+        } else {
+            self.exterior
+        }
+    }
+}
+
 impl Scene {
     /// The medium a ray enters when it crosses surface `hit` travelling along
     /// `d`, given that it was in `current`.
     #[inline]
     pub fn medium_after(&self, hit: &SurfaceHit, d: Vec3, current: Option<u32>) -> Option<u32> {
-        let s = &self.surfaces[hit.mesh as usize];
-        if !s.is_interface {
-            return current;
-        }
-        if d.dot(hit.ng) < 0.0 {
-            s.interior
-        } else {
-            s.exterior
-        }
+        self.surfaces[hit.mesh as usize].medium_after(d.dot(hit.ng), current)
+    }
+
+    /// [`Scene::medium_after`] for a crossing of triangle `prim` known only
+    /// by its index (the same surface and geometric normal).
+    #[inline]
+    pub fn medium_after_prim(&self, prim: u32, d: Vec3, current: Option<u32>) -> Option<u32> {
+        self.surfaces[self.geometry.mesh_of(prim) as usize]
+            .medium_after(d.dot(self.geometry.normal(prim)), current)
+    }
+
+    /// True if triangle `prim` stops light (any material but `null`).
+    #[inline]
+    pub fn is_opaque(&self, prim: u32) -> bool {
+        self.surfaces[self.geometry.mesh_of(prim) as usize].material != Material::Null
     }
 
     /// Index of the first environment light, if any.
