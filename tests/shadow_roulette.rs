@@ -14,8 +14,8 @@ mod common;
 use voltrace::estimator::TransmittanceEstimator;
 use voltrace::integrator::Counters;
 use voltrace::integrator::transport::{
-    SHADOW_ROULETTE_BELOW, ShadowEnd, ShadowSegments, shadow_roulette, shadow_transmittance,
-    walk_one_by_one, walk_segments,
+    DEEP_START_BOUND, SHADOW_ROULETTE_BELOW, ShadowEnd, ShadowSegments, shadow_roulette,
+    shadow_transmittance, walk_one_by_one, walk_segments,
 };
 use voltrace::math::{Ray, Rgb, Vec3};
 use voltrace::sampling::Sampler;
@@ -116,7 +116,10 @@ fn roulette_is_unbiased_in_the_gathered_walk() {
         )
     });
     assert!(agrees(r), "mean {} +- {} against {}", r.0, r.1, truth());
-    assert_eq!(r.2, 1.0, "one traversal per estimate");
+    // Two per estimate: the deep-start query over the first
+    // ln(1 / DEEP_START_BOUND) / 8 = 0.75 finds A's face 0.4 away (so no
+    // roulette there), then one traversal gathers all four crossings.
+    assert_eq!(r.2, 2.0, "rays per estimate");
 }
 
 /// Closed-form segments with the renderer's roulette, for the walk that
@@ -204,6 +207,12 @@ impl ShadowSegments for Forgetful<'_> {
             tr
         }
     }
+    fn certain_extinction(&self, m: u32) -> Option<f32> {
+        match &self.scene.media[m as usize] {
+            voltrace::medium::Medium::Homogeneous(h) => Some(h.sigma_t().min_element()),
+            _ => None,
+        }
+    }
 }
 
 #[test]
@@ -263,4 +272,115 @@ fn roulette_expectation_is_exact() {
             assert_eq!(shadow_roulette(tr, 0.999), tr);
         }
     }
+}
+
+/// One thick box (`sigma_t` 50) and a point light: shadow rays that start
+/// deep inside play the roulette before their traversal (`DEEP_START_BOUND`).
+const THICK: &str = r#"
+[render]
+width = 4
+height = 4
+spp = 1
+[camera]
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+[media.thick]
+type = "homogeneous"
+sigma_a = 25.0
+sigma_s = 25.0
+[[meshes]]
+shape = { type = "box", min = [-0.5, -0.5, -0.5], max = [0.5, 0.5, 0.5] }
+material = "null"
+interior = "thick"
+[[lights]]
+type = "point"
+position = [3.0, 0.0, 0.0]
+intensity = 1.0
+"#;
+
+/// Mean, standard error and rays per estimate of shadow rays along +x from
+/// `x0` inside the thick box to the light, with the renderer's segments or
+/// the forgetful roulette.
+fn thick_estimate(x0: f32, forgetful: bool) -> (f64, f64, f64) {
+    let scene = common::scene_from_str(THICK, &Overrides::default());
+    let m = Some(0);
+    let origin = Vec3::new(x0, 0.1, -0.05);
+    let end = ShadowEnd::Distance(3.0 - x0);
+    estimate(&scene, 200_000, |s, c| {
+        if forgetful {
+            walk_segments(
+                &scene,
+                origin,
+                Vec3::X,
+                end,
+                m,
+                c,
+                Forgetful {
+                    scene: &scene,
+                    sampler: s,
+                },
+            )
+        } else {
+            shadow_transmittance(
+                &scene,
+                origin,
+                Vec3::X,
+                end,
+                m,
+                TransmittanceEstimator::RatioTracking,
+                true,
+                s,
+                c,
+            )
+        }
+    })
+}
+
+#[test]
+fn deep_start_roulette_is_unbiased_and_skips_the_traversal() {
+    // 0.4 to the face: Tr = e^{-20}, far below DEEP_START_BOUND; the query
+    // over the first s = ln(1 / DEEP_START_BOUND) / 50 = 0.12 finds nothing,
+    // and the walk survives with q = DEEP_START_BOUND / SHADOW_ROULETTE_BELOW.
+    let truth = (-20.0f64).exp();
+    let s = (1.0 / DEEP_START_BOUND as f64).ln() / 50.0;
+    assert!(s < 0.4 && s > 0.1);
+    let (mean, se, rays) = thick_estimate(0.1, false);
+    assert!(
+        se > 0.0 && (mean - truth).abs() <= 4.0 * se,
+        "mean {mean} +- {se} against {truth}"
+    );
+    // One bounded query each, and the traversal for the survivors:
+    // 1 + q rays on average (binomial standard error sqrt(q (1 - q) / n)).
+    let q = (DEEP_START_BOUND / SHADOW_ROULETTE_BELOW) as f64;
+    let rays_se = (q * (1.0 - q) / 200_000.0).sqrt();
+    assert!(
+        (rays - (1.0 + q)).abs() <= 4.0 * rays_se,
+        "{rays} rays per estimate, expected {}",
+        1.0 + q
+    );
+    // Survivors carry at most SHADOW_ROULETTE_BELOW (here Tr / q).
+    assert!(truth / q <= SHADOW_ROULETTE_BELOW as f64);
+}
+
+#[test]
+fn deep_start_roulette_needs_the_first_interface_beyond_its_bound() {
+    // 0.05 to the face, inside s: the query finds the face, no roulette, and
+    // the exact transmittance e^{-2.5} every time, in two traversals.
+    let (mean, se, rays) = thick_estimate(0.45, false);
+    let truth = (-2.5f64).exp();
+    assert!(
+        (mean - truth).abs() <= 1e-5 * truth && se < 1e-9,
+        "{mean} +- {se}"
+    );
+    assert_eq!(rays, 2.0);
+}
+
+#[test]
+fn the_check_rejects_a_deep_start_roulette_that_forgets_to_divide() {
+    let truth = (-20.0f64).exp();
+    let (mean, se, _) = thick_estimate(0.1, true);
+    assert!(
+        !(se > 0.0 && (mean - truth).abs() <= 4.0 * se),
+        "a biased deep-start roulette passed: {mean} +- {se} against {truth}"
+    );
 }

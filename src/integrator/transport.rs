@@ -8,6 +8,7 @@ use crate::geometry::{Crossing, Crossings, SurfaceHit};
 use crate::light::Light;
 use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec2, Vec3, max_component};
+use crate::medium::Medium;
 use crate::sampling::Sampler;
 use crate::sampling::warp::power_heuristic;
 use crate::scene::Scene;
@@ -42,6 +43,16 @@ pub trait ShadowSegments {
     #[inline]
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         tr
+    }
+
+    /// An extinction `sigma > 0` with `segment(m, ray, t) <= e^{-sigma t}` in
+    /// every channel, if the walk may play [`Self::before_crossing`] on that
+    /// bound before its first traversal ([`DEEP_START_BOUND`]); `None` (the
+    /// default) for no such roulette.
+    #[inline]
+    fn certain_extinction(&self, m: u32) -> Option<f32> {
+        let _ = m;
+        None
     }
 }
 
@@ -113,7 +124,13 @@ pub fn walk_transmittance(
 /// per interface (issue 11). A walk crossing more than
 /// [`GATHERED_CROSSINGS`] triangles goes back to one closest-hit query per
 /// interface from the origin ([`walk_one_by_one`]; nothing has been drawn
-/// from the sampler by then).
+/// from the sampler by then, but for the deep-start roulette).
+///
+/// A ray that starts deep in a certainly attenuating medium (a homogeneous
+/// one, for the Monte Carlo segments) first asks whether its first interface
+/// lies within a bounded distance; if not, its transmittance is below
+/// [`DEEP_START_BOUND`] and a roulette decides, before the traversal,
+/// whether the walk is made at all (unbiased; see the constant).
 pub fn walk_segments(
     scene: &Scene,
     origin: Vec3,
@@ -123,11 +140,58 @@ pub fn walk_segments(
     counters: &mut Counters,
     mut segments: impl ShadowSegments,
 ) -> Rgb {
-    match walk_gathered(scene, origin, d, end, medium, counters, &mut segments) {
+    let ray = Ray::new(origin, d);
+    let t_end = match end {
+        ShadowEnd::Distance(dist) => dist,
+        ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
+            Some(t) => t,
+            // The light's plane is not ahead: nothing is left between.
+            None => return Rgb::ONE,
+        },
+    };
+    let mut weight = 1.0;
+    if let Some(m) = medium
+        && let Some(sigma) = segments.certain_extinction(m)
+    {
+        let s = DEEP_START_BOUND.ln() / -sigma;
+        if s < 0.5 * t_end {
+            counters.rays += 1;
+            if scene.geometry.intersect_hit(&ray, 0.0, s).is_none() {
+                // The first interface is beyond `s`: the transmittance is at
+                // most DEEP_START_BOUND. Roulette before the traversal.
+                let kept = segments.before_crossing(Rgb::splat(DEEP_START_BOUND));
+                if max_component(kept) <= 0.0 {
+                    return Rgb::ZERO;
+                }
+                weight = kept.x / DEEP_START_BOUND;
+            }
+        }
+    }
+    let tr = match walk_gathered(scene, &ray, t_end, medium, counters, &mut segments) {
         Some(tr) => tr,
         None => walk_one_by_one(scene, origin, d, end, medium, counters, &mut segments),
-    }
+    };
+    tr * weight
 }
+
+/// The bound on a shadow ray's transmittance below which [`walk_segments`]
+/// plays its roulette before the traversal, for rays that start deep in a
+/// medium whose segments are certainly attenuated
+/// ([`ShadowSegments::certain_extinction`] `sigma`): if a closest-hit query
+/// over the first `s = ln(1 / DEEP_START_BOUND) / sigma` of the ray finds
+/// nothing, the first segment is longer than `s` and the transmittance at
+/// most `e^{-sigma s}` = this bound, so [`ShadowSegments::before_crossing`]
+/// of the bound (survival `q = bound / SHADOW_ROULETTE_BELOW` = 5% with the
+/// renderer's roulette) decides whether the whole walk is made, and
+/// survivors carry `1 / q`. Unbiased for any `q` fixed before the walk's
+/// outcome (`E = q tr / q`), and survivors' estimates stay at most
+/// `SHADOW_ROULETTE_BELOW`, as the roulette past an interface keeps them.
+/// In the thick peer medium (`sigma_t` 50, mean free path 0.02) most
+/// shadow rays start more than `s = 0.12` from the boundary, and the bounded
+/// query mostly ends at the tree's root (issue 11). The query is made only
+/// when `s` is under half the way to the light, where it can save a
+/// traversal of the rest.
+pub const DEEP_START_BOUND: f32 = SHADOW_ROULETTE_BELOW * SHADOW_ROULETTE_BELOW;
 
 /// The crossings one shadow traversal gathers ([`walk_segments`]): enough for
 /// a ray through several closed boundaries (two per boundary), on the stack.
@@ -144,22 +208,13 @@ pub const GATHERED_CROSSINGS: usize = 16;
 /// before each segment in a medium after the first.
 fn walk_gathered<S: ShadowSegments>(
     scene: &Scene,
-    origin: Vec3,
-    d: Vec3,
-    end: ShadowEnd,
+    ray: &Ray,
+    t_end: f32,
     mut medium: Option<u32>,
     counters: &mut Counters,
     segments: &mut S,
 ) -> Option<Rgb> {
-    let ray = Ray::new(origin, d);
-    let t_end = match end {
-        ShadowEnd::Distance(dist) => dist,
-        ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
-            Some(t) => t,
-            // The light's plane is not ahead: nothing is left between.
-            None => return Some(Rgb::ONE),
-        },
-    };
+    let (ray, d) = (*ray, ray.d);
     let mut buf = [Crossing::default(); GATHERED_CROSSINGS];
     counters.rays += 1;
     let n = match scene
@@ -354,6 +409,22 @@ impl ShadowSegments for MonteCarloSegments<'_> {
             shadow_roulette(tr, self.sampler.next_f32())
         } else {
             tr
+        }
+    }
+
+    /// Homogeneous media: the closed form, `e^{-sigma_t t}` per channel, so
+    /// the smallest channel of `sigma_t` bounds every one.
+    #[inline]
+    fn certain_extinction(&self, m: u32) -> Option<f32> {
+        if !self.use_media {
+            return None;
+        }
+        match &self.scene.media[m as usize] {
+            Medium::Homogeneous(h) => {
+                let sigma = h.sigma_t().min_element();
+                (sigma > 0.0 && sigma.is_finite()).then_some(sigma)
+            }
+            Medium::Heterogeneous(_) => None,
         }
     }
 }
