@@ -594,37 +594,10 @@ impl Accel {
         best
     }
 
-    /// True if any triangle is hit with `t_min < t < t_max`.
+    /// True if any triangle is hit with `t_min < t < t_max`: the
+    /// [`Accel::crossings`] query that stops at the first triangle.
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
-        if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
-            return false;
-        }
-        let mut shear: Option<Shear> = None;
-        let nray = NodeRay::new(ray);
-        let mut found = false;
-        let mut state = self.bvh.new_traversal(ray.d.into());
-        let mut node;
-        'search: {
-            obvhs::traverse!(
-                self.bvh,
-                node,
-                state,
-                nray.node_hits(node, t_min, t_max, state.oct_inv4),
-                {
-                    let id = state.primitive_id as usize;
-                    if shear
-                        .get_or_insert_with(|| Shear::new(ray))
-                        .intersect(&self.tris[id], || self.planes[id], t_min, t_max)
-                        .is_some()
-                    {
-                        found = true;
-                        // A plain `break` would only leave the macro's inner loop.
-                        break 'search;
-                    }
-                }
-            );
-        }
-        found
+        self.crossings(ray, t_min, t_max, &mut [], |_| true) == Crossings::Blocked
     }
 
     /// Every triangle crossed with `t_min < t < t_max`, in no particular
