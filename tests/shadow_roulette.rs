@@ -131,8 +131,8 @@ struct Honest<'a> {
 }
 
 impl ShadowSegments for Honest<'_> {
-    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, c: &mut Counters) -> Rgb {
-        closed_form(self.scene, m, ray, t_end, c)
+    fn segment(&mut self, m: u32, _: &Ray, t_end: f32, _: &mut Counters) -> Rgb {
+        common::homogeneous_transmittance(self.scene, m, t_end)
     }
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         if tr.x < SHADOW_ROULETTE_BELOW {
@@ -141,18 +141,6 @@ impl ShadowSegments for Honest<'_> {
             tr
         }
     }
-}
-
-fn closed_form(scene: &Scene, m: u32, _: &Ray, t_end: f32, _: &mut Counters) -> Rgb {
-    let s = match &scene.media[m as usize] {
-        voltrace::medium::Medium::Homogeneous(h) => h.sigma_t(),
-        _ => unreachable!(),
-    };
-    Rgb::new(
-        (-s.x * t_end).exp(),
-        (-s.y * t_end).exp(),
-        (-s.z * t_end).exp(),
-    )
 }
 
 #[test]
@@ -196,8 +184,8 @@ struct Forgetful<'a> {
 }
 
 impl ShadowSegments for Forgetful<'_> {
-    fn segment(&mut self, m: u32, ray: &Ray, t_end: f32, c: &mut Counters) -> Rgb {
-        closed_form(self.scene, m, ray, t_end, c)
+    fn segment(&mut self, m: u32, _: &Ray, t_end: f32, _: &mut Counters) -> Rgb {
+        common::homogeneous_transmittance(self.scene, m, t_end)
     }
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
         let q = tr.x / SHADOW_ROULETTE_BELOW;

@@ -16,7 +16,6 @@ use voltrace::integrator::transport::{
     GATHERED_CROSSINGS, ShadowEnd, walk_one_by_one, walk_transmittance,
 };
 use voltrace::math::{Ray, Rgb, Vec3};
-use voltrace::medium::Medium;
 use voltrace::sampling::Sampler;
 use voltrace::scene::{Overrides, Scene};
 
@@ -60,17 +59,7 @@ fn scene(n: usize, blocker: bool) -> Scene {
 
 /// Closed-form segment transmittance of a homogeneous medium.
 fn closed_form(scene: &Scene) -> impl FnMut(u32, &Ray, f32, &mut Counters) -> Rgb + '_ {
-    move |m, _ray, t_end, _| match &scene.media[m as usize] {
-        Medium::Homogeneous(h) => {
-            let s = h.sigma_t();
-            Rgb::new(
-                (-s.x * t_end).exp(),
-                (-s.y * t_end).exp(),
-                (-s.z * t_end).exp(),
-            )
-        }
-        _ => unreachable!("the test scenes are homogeneous"),
-    }
+    move |m, _ray, t_end, _| common::homogeneous_transmittance(scene, m, t_end)
 }
 
 fn medium_of(scene: &Scene, name: &str) -> Option<u32> {

@@ -6,7 +6,6 @@ use crate::estimator::nsmis::TrackedTransmittance;
 use crate::estimator::{self, TransmittanceEstimator};
 use crate::geometry::{Crossing, Crossings, SurfaceHit};
 use crate::light::Light;
-use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec2, Vec3, max_component};
 use crate::medium::Medium;
 use crate::sampling::Sampler;
@@ -167,7 +166,7 @@ pub fn walk_segments(
             }
         }
     }
-    let tr = match walk_gathered(scene, &ray, t_end, medium, counters, &mut segments) {
+    let tr = match walk_gathered(scene, ray, t_end, medium, counters, &mut segments) {
         Some(tr) => tr,
         None => walk_one_by_one(scene, origin, d, end, medium, counters, &mut segments),
     };
@@ -208,13 +207,13 @@ pub const GATHERED_CROSSINGS: usize = 16;
 /// before each segment in a medium after the first.
 fn walk_gathered<S: ShadowSegments>(
     scene: &Scene,
-    ray: &Ray,
+    ray: Ray,
     t_end: f32,
     mut medium: Option<u32>,
     counters: &mut Counters,
     segments: &mut S,
 ) -> Option<Rgb> {
-    let (ray, d) = (*ray, ray.d);
+    let d = ray.d;
     let mut buf = [Crossing::default(); GATHERED_CROSSINGS];
     counters.rays += 1;
     let n = match scene
@@ -317,7 +316,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         let Some(h) = hit else {
             return tr;
         };
-        if scene.surfaces[scene.geometry.mesh_of(h.prim) as usize].material != Material::Null {
+        if scene.is_opaque(h.prim) {
             return Rgb::ZERO;
         }
         // The roulette before the traversal past this null interface.

@@ -103,3 +103,15 @@ pub fn exr_attribute(path: &Path, name: &str) -> Option<String> {
     let (_, attrs) = voltrace::output::read_exr(path).expect("read EXR");
     attrs.into_iter().find(|(k, _)| k == name).map(|(_, v)| v)
 }
+
+/// The closed-form transmittance `e^{-sigma_t t}` of homogeneous medium `m`
+/// over a segment of length `t` (the shadow-walk tests' exact segments).
+pub fn homogeneous_transmittance(scene: &Scene, m: u32, t: f32) -> voltrace::math::Rgb {
+    match &scene.media[m as usize] {
+        voltrace::medium::Medium::Homogeneous(h) => {
+            let s = h.sigma_t();
+            voltrace::math::Rgb::new((-s.x * t).exp(), (-s.y * t).exp(), (-s.z * t).exp())
+        }
+        _ => unreachable!("the shadow-walk test scenes are homogeneous"),
+    }
+}
