@@ -38,6 +38,7 @@ use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::ray::{Ray as ObRay, RayHit};
 use obvhs::triangle::Triangle;
 
+use voltrace::geometry::{Accel, FLAT_MAX, Layout};
 use voltrace::material::Material;
 use voltrace::math::{Ray, Vec3};
 use voltrace::sampling::Sampler;
@@ -262,6 +263,26 @@ fn bench(c: &mut Criterion<ThreadCpu>) {
                 black_box(sum)
             })
         });
+        // voltrace's own accelerator in both layouts, without the surface
+        // hit record (`Geometry::intersect` above uses the one `Accel::new`
+        // picks: the flat one up to `FLAT_MAX` triangles).
+        for layout in [Layout::Tree, Layout::Flat] {
+            if layout == Layout::Flat && tris.len() > 4 * FLAT_MAX {
+                continue;
+            }
+            let accel = Accel::with_layout(scene.geometry.triangles(), layout);
+            g.bench_function(format!("accel_{layout:?}").to_lowercase(), |b| {
+                b.iter(|| {
+                    let mut sum = 0.0f32;
+                    for r in &rays {
+                        if let Some(h) = accel.intersect(r, 0.0, f32::INFINITY) {
+                            sum += h.t;
+                        }
+                    }
+                    black_box(sum)
+                })
+            });
+        }
         if tris.len() <= 64 {
             // Few triangles (a medium box over a floor): every triangle tested,
             // no tree at all, for comparison with the traversal's fixed cost.

@@ -12,8 +12,8 @@ use std::path::PathBuf;
 
 use voltrace::geometry::shapes::{box_mesh, icosphere, quad, uv_sphere};
 use voltrace::geometry::{
-    Accel, Crossing, Crossings, Geometry, Mesh, Transform, barycentric_point, load_obj,
-    offset_ray_origin, write_obj,
+    Accel, Crossing, Crossings, FLAT_MAX, Geometry, Hit, Layout, Mesh, Transform,
+    barycentric_point, load_obj, offset_ray_origin, write_obj,
 };
 use voltrace::math::{Ray, Vec3};
 use voltrace::sampling::Sampler;
@@ -206,6 +206,174 @@ fn closest_hit_and_occlusion_match_brute_force() {
     assert_eq!((h.t, h.prim), (a.t, a.prim));
 }
 
+/// The next f32 after the positive, finite `x` toward `+inf` (`sign` 1) or
+/// toward zero (`sign` -1).
+fn next_float(x: f32, sign: f32) -> f32 {
+    assert!(x > 0.0 && x.is_finite());
+    f32::from_bits((x.to_bits() as i64 + sign as i64) as u32)
+}
+
+/// The flat layout against brute force where ties are not excused: both
+/// report the first triangle in list order among equal `t`, so the whole
+/// hit (distance, triangle, barycentrics) must be bitwise equal.
+fn flat_matches_exactly(
+    accel: &Accel,
+    tris: &[[Vec3; 3]],
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+) -> bool {
+    let got = accel.intersect(ray, t_min, t_max);
+    let want = Accel::intersect_brute_force(tris, ray, t_min, t_max);
+    let bits = |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.b1.to_bits(), h.b2.to_bits()));
+    bits(got) == bits(want)
+}
+
+#[test]
+fn flat_layout_matches_brute_force_on_the_large_scene() {
+    // The flat layout on ~6000 triangles (far above FLAT_MAX, so every
+    // kind of triangle of the harness scene goes through the eight-wide
+    // test), and exact agreement with brute force, ties included.
+    let mut rng = Sampler::from_seed(11);
+    let g = Geometry::new(&scene(&mut rng)).unwrap();
+    let accel = Accel::with_layout(g.triangles(), Layout::Flat);
+    assert_eq!(accel.layout(), Layout::Flat);
+    let failures = run_random_rays(&accel, g.triangles(), &g, 13, 3000);
+    report("flat_layout_large_scene", &failures);
+    let mut rng = Sampler::from_seed(14);
+    let (lo, hi) = g.bounds().unwrap();
+    for _ in 0..2000 {
+        let o = random_point(&mut rng, lo, hi);
+        let prim = rng.next_u32() % g.triangle_count();
+        let v = g.triangle(prim)[(rng.next_u32() % 3) as usize];
+        let ray = Ray::new(o, (v - o).normalize());
+        assert!(
+            flat_matches_exactly(&accel, g.triangles(), &ray, 0.0, f32::INFINITY),
+            "{ray:?}"
+        );
+    }
+}
+
+/// A medium box over a floor with `extra` soup triangles, at `scale` and
+/// moved to `offset` (both applied to the unit-size scene).
+fn box_scene(rng: &mut Sampler, extra: usize, scale: f32, offset: Vec3) -> Geometry {
+    let mut meshes = vec![
+        box_mesh(Vec3::splat(-0.5), Vec3::splat(0.5)),
+        quad(Vec3::new(-3.0, -0.5, -3.0), Vec3::Z * 6.0, Vec3::X * 6.0),
+    ];
+    if extra > 0 {
+        meshes.push(soup(rng, extra, Vec3::splat(-1.0), Vec3::splat(1.0), 0.7));
+    }
+    let t = Transform {
+        translate: offset,
+        rotate_deg: Vec3::new(10.0, 20.0, -5.0),
+        scale: Vec3::splat(scale),
+    };
+    let meshes: Vec<Mesh> = meshes.iter().map(|m| m.transformed(&t)).collect();
+    Geometry::new(&meshes).unwrap()
+}
+
+#[test]
+fn small_scenes_match_brute_force_in_both_layouts() {
+    // Triangle counts around the pack width and FLAT_MAX (partly filled
+    // last packs), at scales 1e-4..1e4 and far from the origin; `Accel::new`
+    // must choose the flat layout up to FLAT_MAX triangles.
+    let mut rng = Sampler::from_seed(31);
+    let mut cases = 0;
+    for extra in [0, 1, 2, 9, 30, 50, FLAT_MAX - 14, FLAT_MAX - 13] {
+        for (scale, offset) in [
+            (1.0, Vec3::ZERO),
+            (1e-4, Vec3::new(3e-4, -1e-4, 2e-4)),
+            (1e4, Vec3::new(-2e4, 5e3, 1e4)),
+            (1.0, Vec3::new(4000.0, -3000.0, 1000.0)),
+        ] {
+            let g = box_scene(&mut rng, extra, scale, offset);
+            let auto = Accel::new(g.triangles());
+            let expect = if g.triangle_count() as usize <= FLAT_MAX {
+                Layout::Flat
+            } else {
+                Layout::Tree
+            };
+            assert_eq!(auto.layout(), expect, "{} triangles", g.triangle_count());
+            for layout in [Layout::Tree, Layout::Flat] {
+                let accel = Accel::with_layout(g.triangles(), layout);
+                let failures = run_random_rays(&accel, g.triangles(), &g, 32 + extra as u64, 600);
+                report(
+                    &format!("small_scene_{extra}_{scale}_{layout:?}"),
+                    &failures,
+                );
+                cases += 600;
+            }
+        }
+    }
+    assert!(cases > 30_000);
+}
+
+#[test]
+fn flat_plane_cull_keeps_hits_at_the_ends_of_the_range() {
+    // The eight-wide plane cull leaves out triangles certainly behind the
+    // origin or beyond t_max; a hit at t must survive t_max = next_up(t) and
+    // go at t_max = t, and origins just off a face must still see it, at
+    // every scale.
+    let mut rng = Sampler::from_seed(41);
+    let mut hits = 0;
+    for (scale, offset) in [
+        (1.0, Vec3::ZERO),
+        (1e-4, Vec3::new(3e-4, -1e-4, 2e-4)),
+        (1e4, Vec3::new(-2e4, 5e3, 1e4)),
+        (1.0, Vec3::new(4000.0, -3000.0, 1000.0)),
+    ] {
+        let g = box_scene(&mut rng, 0, scale, offset);
+        let accel = Accel::new(g.triangles());
+        assert_eq!(accel.layout(), Layout::Flat);
+        let tris = g.triangles();
+        let (lo, hi) = g.bounds().unwrap();
+        let centre = g.triangles()[..12]
+            .iter()
+            .flatten()
+            .fold(Vec3::ZERO, |a, &v| a + v)
+            / 36.0;
+        for i in 0..4000 {
+            // From inside the box, or from just off a face.
+            let o = if i % 2 == 0 {
+                centre + (random_point(&mut rng, Vec3::splat(-0.45), Vec3::splat(0.45))) * scale
+            } else {
+                let prim = rng.next_u32() % 12;
+                let p = point_on(&g, prim, &mut rng);
+                let off = (hi - lo).length() * 10f32.powf(-7.0 * rng.next_f32() - 1.0);
+                p + g.normal(prim) * off * if rng.next_f32() < 0.5 { 1.0 } else { -1.0 }
+            };
+            let ray = Ray::new(o, uniform_sphere(rng.next_2d()));
+            let Some(h) = Accel::intersect_brute_force(tris, &ray, 0.0, f32::INFINITY) else {
+                continue;
+            };
+            hits += 1;
+            for t_max in [
+                next_float(h.t, 1.0),
+                h.t,
+                next_float(h.t, -1.0),
+                h.t * 1.001,
+                h.t * 0.999,
+            ] {
+                assert!(
+                    flat_matches_exactly(&accel, tris, &ray, 0.0, t_max),
+                    "scale {scale}: {ray:?} t_max {t_max:e} (hit at {:e})",
+                    h.t
+                );
+                let mut buf = [Crossing::default(); 16];
+                let got = accel.crossings(&ray, 0.0, t_max, &mut buf, |_| false);
+                let want = (0..tris.len())
+                    .filter(|&k| {
+                        Accel::intersect_brute_force(&tris[k..=k], &ray, 0.0, t_max).is_some()
+                    })
+                    .count();
+                assert_eq!(got, Crossings::Found(want), "{ray:?} t_max {t_max:e}");
+            }
+        }
+    }
+    assert!(hits > 12_000, "{hits}");
+}
+
 #[test]
 fn crossings_stop_at_a_blocker_and_at_a_full_buffer() {
     // Five parallel quads at z = 1..5, a ray along +z through all of them.
@@ -258,6 +426,14 @@ fn harness_detects_a_wrong_accelerator() {
         .collect();
     let wrong = Accel::new(&partial);
     let failures = run_random_rays(&wrong, g.triangles(), &g, 12, 1500);
+    assert!(failures.len() > 10, "only {} mismatches", failures.len());
+    // And a flat layout missing one triangle of a box scene.
+    let g = box_scene(&mut rng, 0, 1.0, Vec3::ZERO);
+    let mut partial = g.triangles().to_vec();
+    partial[5] = [Vec3::ZERO; 3];
+    let wrong = Accel::new(&partial);
+    assert_eq!(wrong.layout(), Layout::Flat);
+    let failures = run_random_rays(&wrong, g.triangles(), &g, 12, 600);
     assert!(failures.len() > 10, "only {} mismatches", failures.len());
 }
 

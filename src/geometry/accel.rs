@@ -50,6 +50,25 @@ use obvhs::triangle::Triangle;
 
 use crate::math::Ray;
 
+mod flat;
+
+use flat::TrianglePack;
+
+/// Up to this many (non-degenerate) triangles, [`Accel::new`] builds no tree
+/// and tests every triangle eight at a time ([`flat`]); above it, the wide
+/// BVH. Measured on the peer scenes' rays (docs/BENCHMARKS.md, "Few
+/// triangles, no tree").
+pub const FLAT_MAX: usize = 40;
+
+/// How an [`Accel`] finds the triangles a ray may hit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Layout {
+    /// obvhs's compressed wide BVH.
+    Tree,
+    /// No tree: every triangle tested, eight at a time.
+    Flat,
+}
+
 /// A ray-triangle hit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Hit {
@@ -90,24 +109,35 @@ pub enum Crossings {
 /// (occlusion) queries. Immutable after construction and `Sync`: one instance
 /// serves every render thread.
 pub struct Accel {
-    bvh: CwBvh,
+    /// The tree, or the packs of the flat layout (`tris` is then empty).
+    search: Search,
     /// Triangles in BVH leaf order.
     tris: Vec<TriangleSoa>,
-    /// The f64 plane of each triangle of `tris`, same order.
+    /// The f64 plane of each triangle, in BVH leaf order (flat: in the
+    /// order of the packs' lanes).
     planes: Vec<TrianglePlane>,
-    /// Original index of each triangle in `tris`.
+    /// Original index of each triangle of `planes`.
     prims: Vec<u32>,
     /// Number of triangles given (including degenerate ones).
     len: usize,
 }
 
+/// The two layouts' data.
+enum Search {
+    Tree(CwBvh),
+    Flat(Vec<TrianglePack>),
+}
+
 impl std::fmt::Debug for Accel {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Accel")
-            .field("triangles", &self.len)
-            .field("in_tree", &self.tris.len())
-            .field("nodes", &self.bvh.nodes.len())
-            .finish()
+        let mut d = f.debug_struct("Accel");
+        d.field("triangles", &self.len)
+            .field("searched", &self.prims.len());
+        match &self.search {
+            Search::Tree(bvh) => d.field("nodes", &bvh.nodes.len()),
+            Search::Flat(packs) => d.field("packs", &packs.len()),
+        };
+        d.finish()
     }
 }
 
@@ -122,6 +152,13 @@ struct Shear {
     /// The rows, by component.
     rx: [f32; 3],
     ry: [f32; 3],
+    /// The axes `kx, ky, kz` (the direction's largest component is `kz`)
+    /// and the shear factors `d[kx] / d[kz]`, `d[ky] / d[kz]`: row `x` is
+    /// `e_kx - sx e_kz`, so a sheared coordinate is `p[kx] - sx p[kz]` (the
+    /// form the eight-wide test of [`flat`] uses; the same number as the
+    /// row's dot product, whose third term is an exact zero).
+    axes: [usize; 3],
+    shear: [f32; 2],
 }
 
 /// A triangle's vertices by coordinate (structure of arrays): lane `i` of
@@ -153,6 +190,13 @@ impl TriangleSoa {
     fn v0(&self) -> Vec3 {
         Vec3::new(self.x.x, self.y.x, self.z.x)
     }
+}
+
+/// Whether a triangle goes into the accelerator: finite vertices and a
+/// non-zero, finite area (degenerate triangles are never hit).
+fn searched(t: &[Vec3; 3]) -> bool {
+    let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length_squared();
+    area2 > 0.0 && area2.is_finite() && t.iter().all(|v| v.is_finite())
 }
 
 /// `n u / (1 - n u)` with `u = 2^-53`: the bound on the relative error of `n`
@@ -267,6 +311,8 @@ impl TrianglePlane {
     /// The same decision as `crossing` followed by those two checks, at one
     /// f64 division instead of two, and none for the crossings beyond `t_max`
     /// (most candidates of a closest-hit query once a hit is known; issue 11):
+    /// - a crossing at or behind the origin (`num sign(den) <= 0`, the sign
+    ///   of the quotient) is rejected before the division;
     /// - beyond `t_max` is decided by `num sign(den) >= t_max |den| (1 +
     ///   2^-30)`, a product instead of the quotient; it only rejects crossings
     ///   with `t >= t_max` (the margin covers the product's rounding), which
@@ -288,7 +334,7 @@ impl TrianglePlane {
         } = self.terms(v0, o, d)?;
         let den_abs = den.abs();
         let num_signed = if den < 0.0 { -num } else { num };
-        if num_signed >= t_max as f64 * den_abs * (1.0 + 2f64.powi(-30)) {
+        if num_signed <= 0.0 || num_signed >= t_max as f64 * den_abs * (1.0 + 2f64.powi(-30)) {
             return None;
         }
         let t = num / den;
@@ -337,6 +383,8 @@ impl Shear {
             ],
             rx: rx.to_array(),
             ry: ry.to_array(),
+            axes: [kx, ky, kz],
+            shear: [sx, sy],
         }
     }
 
@@ -492,13 +540,26 @@ impl NodeRay {
 }
 
 impl Accel {
-    /// Builds the BVH over `triangles` (obvhs `medium_build` preset).
+    /// The accelerator over `triangles`: the flat layout for at most
+    /// [`FLAT_MAX`] non-degenerate triangles, else the BVH.
     pub fn new(triangles: &[[Vec3; 3]]) -> Self {
+        let kept = triangles.iter().filter(|t| searched(t)).count();
+        let layout = if kept <= FLAT_MAX {
+            Layout::Flat
+        } else {
+            Layout::Tree
+        };
+        Self::with_layout(triangles, layout)
+    }
+
+    /// The accelerator over `triangles` in the layout given (the BVH with
+    /// obvhs's `medium_build` preset). Both give the same answers; ties
+    /// between triangles hit at the same `t` may go to either.
+    pub fn with_layout(triangles: &[[Vec3; 3]], layout: Layout) -> Self {
         let mut kept = Vec::with_capacity(triangles.len());
         let mut kept_ids = Vec::with_capacity(triangles.len());
         for (i, t) in triangles.iter().enumerate() {
-            let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length_squared();
-            if area2 > 0.0 && area2.is_finite() && t.iter().all(|v| v.is_finite()) {
+            if searched(t) {
                 kept.push(Triangle {
                     v0: t[0].into(),
                     v1: t[1].into(),
@@ -507,12 +568,18 @@ impl Accel {
                 kept_ids.push(i as u32);
             }
         }
-        if kept.is_empty() {
+        if layout == Layout::Flat || kept.is_empty() {
+            let in_order: Vec<[Vec3; 3]> = kept
+                .iter()
+                .map(|t| [t.v0.into(), t.v1.into(), t.v2.into()])
+                .collect();
+            let planes: Vec<TrianglePlane> =
+                in_order.iter().map(|&t| TrianglePlane::new(t)).collect();
             return Self {
-                bvh: CwBvh::default(),
+                search: Search::Flat(TrianglePack::pack(&in_order, &planes)),
                 tris: Vec::new(),
-                planes: Vec::new(),
-                prims: Vec::new(),
+                planes,
+                prims: kept_ids,
                 len: triangles.len(),
             };
         }
@@ -537,11 +604,19 @@ impl Accel {
             .map(|&i| kept_ids[i as usize])
             .collect();
         Self {
-            bvh,
+            search: Search::Tree(bvh),
             tris,
             planes,
             prims,
             len: triangles.len(),
+        }
+    }
+
+    /// The layout built ([`Accel::new`]: flat up to [`FLAT_MAX`] triangles).
+    pub fn layout(&self) -> Layout {
+        match self.search {
+            Search::Tree(_) => Layout::Tree,
+            Search::Flat(_) => Layout::Flat,
         }
     }
 
@@ -558,9 +633,13 @@ impl Accel {
 
     /// The closest hit with `t_min < t < t_max`, if any.
     pub fn intersect(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
-        if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
+        if self.prims.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return None;
         }
+        let bvh = match &self.search {
+            Search::Tree(bvh) => bvh,
+            Search::Flat(packs) => return self.intersect_flat(packs, ray, t_min, t_max),
+        };
         // The shear (two divisions) waits for the first leaf: the bounded
         // queries of homogeneous media (a free-flight length) mostly end at
         // the root's node test.
@@ -568,10 +647,10 @@ impl Accel {
         let nray = NodeRay::new(ray);
         let mut best: Option<Hit> = None;
         let mut best_t = t_max;
-        let mut state = self.bvh.new_traversal(ray.d.into());
+        let mut state = bvh.new_traversal(ray.d.into());
         let mut node;
         obvhs::traverse!(
-            self.bvh,
+            bvh,
             node,
             state,
             nray.node_hits(node, t_min, best_t, state.oct_inv4),
@@ -617,18 +696,24 @@ impl Accel {
         out: &mut [Crossing],
         mut blocks: impl FnMut(u32) -> bool,
     ) -> Crossings {
-        if self.tris.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
+        if self.prims.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return Crossings::Found(0);
         }
+        let bvh = match &self.search {
+            Search::Tree(bvh) => bvh,
+            Search::Flat(packs) => {
+                return self.crossings_flat(packs, ray, t_min, t_max, out, blocks);
+            }
+        };
         let mut shear: Option<Shear> = None;
         let nray = NodeRay::new(ray);
         let mut n = 0;
         let mut result = None;
-        let mut state = self.bvh.new_traversal(ray.d.into());
+        let mut state = bvh.new_traversal(ray.d.into());
         let mut node;
         'search: {
             obvhs::traverse!(
-                self.bvh,
+                bvh,
                 node,
                 state,
                 nray.node_hits(node, t_min, t_max, state.oct_inv4),

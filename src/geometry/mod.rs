@@ -34,7 +34,7 @@ use std::ops::Range;
 
 use glam::Vec3;
 
-pub use accel::{Accel, Crossing, Crossings, Hit, plane_crossing};
+pub use accel::{Accel, Crossing, Crossings, FLAT_MAX, Hit, Layout, plane_crossing};
 pub use mesh::{Mesh, SignedVolume};
 pub use obj::{load_obj, parse_obj, write_obj};
 pub use transform::Transform;
