@@ -55,7 +55,7 @@ mod flat;
 use flat::TrianglePack;
 
 /// Up to this many (non-degenerate) triangles, [`Accel::new`] builds no tree
-/// and tests every triangle eight at a time ([`flat`]); above it, the wide
+/// and tests every triangle eight at a time (`accel/flat.rs`); above it, the wide
 /// BVH. Measured on the peer scenes' rays (docs/BENCHMARKS.md, "Few
 /// triangles, no tree").
 pub const FLAT_MAX: usize = 40;

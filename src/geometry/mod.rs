@@ -74,7 +74,9 @@ pub struct SurfaceHit {
 }
 
 /// All meshes of a scene, flattened into one triangle list (the triangles of
-/// one mesh are contiguous, meshes in the given order) with one BVH over it.
+/// one mesh are contiguous, meshes in the given order) with one accelerator
+/// over it ([`Accel`]: a BVH, or for at most [`FLAT_MAX`] triangles the flat
+/// eight-wide layout).
 ///
 /// Its `Debug` form is a digest, not the triangles (see
 /// [`Geometry::content_hash`]).
@@ -149,7 +151,7 @@ impl Geometry {
         h.finalize()
     }
 
-    /// Flattens `meshes` and builds the BVH. Fails (naming the mesh) if a mesh
+    /// Flattens `meshes` and builds the accelerator. Fails (naming the mesh) if a mesh
     /// is invalid ([`Mesh::validate`]) or the scene has 2^32 or more
     /// triangles. An empty list is allowed: nothing is ever hit.
     pub fn new(meshes: &[Mesh]) -> Result<Self, String> {
