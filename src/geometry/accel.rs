@@ -105,6 +105,28 @@ pub enum Crossings {
     Overflow,
 }
 
+/// The crossings found so far by [`Accel::crossings`], in its buffer.
+struct CrossingList<'a, F> {
+    out: &'a mut [Crossing],
+    n: usize,
+    blocks: F,
+}
+
+impl<F: FnMut(u32) -> bool> CrossingList<'_, F> {
+    /// Adds the crossing of triangle `prim` at `t`, or says why the query
+    /// stops: a blocker, or a full buffer.
+    #[inline(always)]
+    fn record(&mut self, prim: u32, t: f32) -> Result<(), Crossings> {
+        if (self.blocks)(prim) {
+            return Err(Crossings::Blocked);
+        }
+        let slot = self.out.get_mut(self.n).ok_or(Crossings::Overflow)?;
+        *slot = Crossing { t, prim };
+        self.n += 1;
+        Ok(())
+    }
+}
+
 /// A BVH over a fixed list of triangles, answering closest-hit and any-hit
 /// (occlusion) queries. Immutable after construction and `Sync`: one instance
 /// serves every render thread.
@@ -694,7 +716,7 @@ impl Accel {
         t_min: f32,
         t_max: f32,
         out: &mut [Crossing],
-        mut blocks: impl FnMut(u32) -> bool,
+        blocks: impl FnMut(u32) -> bool,
     ) -> Crossings {
         if self.prims.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return Crossings::Found(0);
@@ -707,7 +729,7 @@ impl Accel {
         };
         let mut shear: Option<Shear> = None;
         let nray = NodeRay::new(ray);
-        let mut n = 0;
+        let mut list = CrossingList { out, n: 0, blocks };
         let mut result = None;
         let mut state = bvh.new_traversal(ray.d.into());
         let mut node;
@@ -725,22 +747,15 @@ impl Accel {
                         t_min,
                         t_max,
                     ) {
-                        let prim = self.prims[id];
-                        if blocks(prim) {
-                            result = Some(Crossings::Blocked);
+                        if let Err(stop) = list.record(self.prims[id], t) {
+                            result = Some(stop);
                             break 'search;
                         }
-                        let Some(slot) = out.get_mut(n) else {
-                            result = Some(Crossings::Overflow);
-                            break 'search;
-                        };
-                        *slot = Crossing { t, prim };
-                        n += 1;
                     }
                 }
             );
         }
-        result.unwrap_or(Crossings::Found(n))
+        result.unwrap_or(Crossings::Found(list.n))
     }
 
     /// Brute force over all triangles, without the tree: the test oracle for

@@ -33,10 +33,12 @@
 //! list is reported, as [`super::Accel::intersect_brute_force`] does
 //! (`tests/bvh.rs` checks both, bit for bit).
 
+use std::ops::ControlFlow;
+
 use glam::Vec3;
 use wide::{CmpGt, CmpLt, f32x8};
 
-use super::{Accel, Crossing, Crossings, Hit, Shear, TrianglePlane, TriangleSoa};
+use super::{Accel, Crossing, CrossingList, Crossings, Hit, Shear, TrianglePlane, TriangleSoa};
 use crate::math::Ray;
 
 /// Triangles per pack.
@@ -288,6 +290,39 @@ impl Accel {
         }
     }
 
+    /// Every hit of the packs in `(t_min, limit)`, in list order, passed to
+    /// `on_hit(prim, (t, b1, b2))`, which gives the `limit` for the rest
+    /// (the closest-hit query shrinks it) or stops the search.
+    #[inline(always)]
+    fn flat_hits<B>(
+        &self,
+        packs: &[TrianglePack],
+        ray: &Ray,
+        t_min: f32,
+        mut limit: f32,
+        mut on_hit: impl FnMut(u32, (f32, f32, f32)) -> ControlFlow<B, f32>,
+    ) -> ControlFlow<B> {
+        // The cull uses the first limit (a later, smaller one is applied by
+        // the plane distance); the shear (two divisions) waits for a pack
+        // with a plane ahead.
+        let planes = RayPlanes::new(ray, limit);
+        let mut shear: Option<Shear> = None;
+        for (p, pack) in packs.iter().enumerate() {
+            let ahead = pack_ahead(&planes, pack);
+            if ahead == 0 {
+                continue;
+            }
+            let shear = shear.get_or_insert_with(|| Shear::new(ray));
+            let edges = PackEdges::new(shear, pack, ahead);
+            for l in lanes_of(edges.inside | edges.on_edge) {
+                if let Some(hit) = self.lane_hit(shear, pack, &edges, p, l, t_min, limit) {
+                    limit = on_hit(self.prims[p * LANES + l], hit)?;
+                }
+            }
+        }
+        ControlFlow::Continue(())
+    }
+
     /// [`Accel::intersect`] over the packs: the closest hit, the first
     /// triangle in list order among equal `t`.
     pub(super) fn intersect_flat(
@@ -297,30 +332,11 @@ impl Accel {
         t_min: f32,
         t_max: f32,
     ) -> Option<Hit> {
-        // The shear (two divisions) waits for a pack with a plane ahead.
-        let mut shear: Option<Shear> = None;
-        let planes = RayPlanes::new(ray, t_max);
         let mut best: Option<Hit> = None;
-        let mut best_t = t_max;
-        for (p, pack) in packs.iter().enumerate() {
-            let ahead = pack_ahead(&planes, pack);
-            if ahead == 0 {
-                continue;
-            }
-            let shear = shear.get_or_insert_with(|| Shear::new(ray));
-            let edges = PackEdges::new(shear, pack, ahead);
-            for l in lanes_of(edges.inside | edges.on_edge) {
-                if let Some((t, b1, b2)) = self.lane_hit(shear, pack, &edges, p, l, t_min, best_t) {
-                    best_t = t;
-                    best = Some(Hit {
-                        t,
-                        prim: self.prims[p * LANES + l],
-                        b1,
-                        b2,
-                    });
-                }
-            }
-        }
+        let _ = self.flat_hits::<()>(packs, ray, t_min, t_max, |prim, (t, b1, b2)| {
+            best = Some(Hit { t, prim, b1, b2 });
+            ControlFlow::Continue(t)
+        });
         best
     }
 
@@ -332,32 +348,18 @@ impl Accel {
         t_min: f32,
         t_max: f32,
         out: &mut [Crossing],
-        mut blocks: impl FnMut(u32) -> bool,
+        blocks: impl FnMut(u32) -> bool,
     ) -> Crossings {
-        let mut shear: Option<Shear> = None;
-        let planes = RayPlanes::new(ray, t_max);
-        let mut n = 0;
-        for (p, pack) in packs.iter().enumerate() {
-            let ahead = pack_ahead(&planes, pack);
-            if ahead == 0 {
-                continue;
+        let mut list = CrossingList { out, n: 0, blocks };
+        let found = self.flat_hits(packs, ray, t_min, t_max, |prim, (t, _, _)| {
+            match list.record(prim, t) {
+                Ok(()) => ControlFlow::Continue(t_max),
+                Err(stop) => ControlFlow::Break(stop),
             }
-            let shear = shear.get_or_insert_with(|| Shear::new(ray));
-            let edges = PackEdges::new(shear, pack, ahead);
-            for l in lanes_of(edges.inside | edges.on_edge) {
-                if let Some((t, _, _)) = self.lane_hit(shear, pack, &edges, p, l, t_min, t_max) {
-                    let prim = self.prims[p * LANES + l];
-                    if blocks(prim) {
-                        return Crossings::Blocked;
-                    }
-                    let Some(slot) = out.get_mut(n) else {
-                        return Crossings::Overflow;
-                    };
-                    *slot = Crossing { t, prim };
-                    n += 1;
-                }
-            }
+        });
+        match found {
+            ControlFlow::Continue(()) => Crossings::Found(list.n),
+            ControlFlow::Break(stop) => stop,
         }
-        Crossings::Found(n)
     }
 }
