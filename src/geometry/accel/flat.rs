@@ -60,6 +60,12 @@ pub(super) struct TrianglePack {
     /// Bit `l` is set iff lane `l` holds a triangle (the last pack may be
     /// partly empty; its empty lanes hold zeros and are never reported).
     lanes: u32,
+    /// Lanes [`pack_ahead`] may leave out: those whose f32 normal is the f64
+    /// one to a relative `u` per component (each component zero, or normal
+    /// and finite in f32). A component in f32's subnormal range is rounded
+    /// by an absolute `2^-150` instead, which the relative bound does not
+    /// cover; such a triangle (area below about `1e-38`) is always tested.
+    cullable: u32,
 }
 
 impl TrianglePack {
@@ -73,6 +79,7 @@ impl TrianglePack {
                 let mut n = [[0.0; LANES]; 3];
                 let mut offset = [0.0; LANES];
                 let mut offset_bound = [0.0; LANES];
+                let mut cullable = 0u32;
                 for (lane, (tri, plane)) in chunk.iter().zip(planes).enumerate() {
                     for (i, vertex) in tri.iter().enumerate() {
                         for c in 0..3 {
@@ -85,6 +92,12 @@ impl TrianglePack {
                     }
                     offset[lane] = plane.n.dot(v0) as f32;
                     offset_bound[lane] = (plane.n.abs().dot(v0.abs()) * (1.0 + 1e-6)) as f32;
+                    let relative = |x: f64| {
+                        x == 0.0 || (x.abs() >= f32::MIN_POSITIVE as f64 && (x as f32).is_finite())
+                    };
+                    if plane.n.to_array().into_iter().all(relative) {
+                        cullable |= 1 << lane;
+                    }
                 }
                 Self {
                     v: v.map(|vertex| vertex.map(f32x8::new)),
@@ -92,6 +105,7 @@ impl TrianglePack {
                     offset: f32x8::new(offset),
                     offset_bound: f32x8::new(offset_bound),
                     lanes: (1u32 << chunk.len()) - 1,
+                    cullable,
                 }
             })
             .collect()
@@ -172,21 +186,31 @@ impl RayPlanes {
 /// `t_max` by more than the exact test's margin of `2^-30`). Everything
 /// uncertain goes on. (`tests/bvh.rs` fails with the factor at `2^-24`, and
 /// passes from `2^-23`.)
+///
+/// Underflow: both bounds also get an absolute `2^-126` (the smallest
+/// normal f32), which covers the absolute `2^-150` rounding of any product
+/// or sum that lands in f32's subnormal range (tiny origin or direction
+/// components), and is below the resolution of any geometry the watertight
+/// test itself handles (it needs scenes larger than about `1e-19`). A lane
+/// whose f32 normal is not accurate to a relative `u` is never left out
+/// ([`TrianglePack::cullable`]); overflow makes `inf` or NaN terms, for which
+/// every comparison keeps the lane.
 #[inline(always)]
 fn pack_ahead(r: &RayPlanes, pack: &TrianglePack) -> u32 {
     let n = &pack.n;
     let n_abs = n.map(f32x8::abs);
     let dot = |a: &[f32x8; 3], b: &[f32x8; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
     let num = pack.offset - dot(n, &r.o);
-    let err_num = (pack.offset_bound + dot(&n_abs, &r.o_abs) + num.abs()) * PLANE_BOUND;
+    let tiny = f32x8::splat(f32::MIN_POSITIVE);
+    let err_num = (pack.offset_bound + dot(&n_abs, &r.o_abs) + num.abs()) * PLANE_BOUND + tiny;
     let den = dot(n, &r.d);
     let den_abs = den.abs();
-    let err_den = dot(&n_abs, &r.d_abs) * PLANE_BOUND;
+    let err_den = dot(&n_abs, &r.d_abs) * PLANE_BOUND + tiny;
     let num_signed = num.flip_signs(den);
     let sure = den_abs.cmp_gt(err_den);
     let behind = num_signed.cmp_lt(-err_num);
     let beyond = (num_signed - err_num).cmp_gt(r.t_max * (den_abs + err_den));
-    !bits(sure & (behind | beyond)) & pack.lanes
+    !(bits(sure & (behind | beyond)) & pack.cullable) & pack.lanes
 }
 
 /// The eight-wide part of the watertight test for one pack: the edge
@@ -361,5 +385,113 @@ impl Accel {
             ControlFlow::Continue(()) => Crossings::Found(list.n),
             ControlFlow::Break(stop) => stop,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::accel::Layout;
+
+    fn flat(tris: &[[Vec3; 3]]) -> Accel {
+        let a = Accel::with_layout(tris, Layout::Flat);
+        assert_eq!(a.layout(), Layout::Flat);
+        a
+    }
+
+    fn same(a: &Accel, tris: &[[Vec3; 3]], ray: &Ray, t_min: f32, t_max: f32) {
+        let bits =
+            |h: Option<Hit>| h.map(|h| (h.t.to_bits(), h.prim, h.b1.to_bits(), h.b2.to_bits()));
+        assert_eq!(
+            bits(a.intersect(ray, t_min, t_max)),
+            bits(Accel::intersect_brute_force(tris, ray, t_min, t_max)),
+            "{ray:?} ({t_min:e}, {t_max:e})"
+        );
+    }
+
+    #[test]
+    fn triangles_with_a_subnormal_normal_component_are_never_culled() {
+        // n = (0, -eps, 1) with eps in f32's subnormal range: rounding it to
+        // f32 is not accurate to a relative u, so the lane must stay.
+        let eps = 1e-42f32;
+        assert!(eps > 0.0 && !eps.is_normal());
+        let tris = [
+            [Vec3::ZERO, Vec3::X, Vec3::new(0.0, 1.0, eps)],
+            [
+                Vec3::new(0.0, 0.0, 1.0),
+                Vec3::new(1.0, 0.0, 1.0),
+                Vec3::new(0.0, 1.0, 1.0),
+            ],
+        ];
+        let planes: Vec<TrianglePlane> = tris.iter().map(|&t| TrianglePlane::new(t)).collect();
+        let pack = TrianglePack::pack(&tris, &planes)[0];
+        assert_eq!(
+            pack.cullable, 0b10,
+            "only the second triangle may be culled"
+        );
+        // Culling by plane distance: a ray far behind the first triangle's
+        // plane would have it left out, were it cullable.
+        let ray = Ray::new(Vec3::new(0.25, 0.25, 3.0), Vec3::Z);
+        let ahead = pack_ahead(&RayPlanes::new(&ray, f32::INFINITY), &pack);
+        assert_eq!(ahead, 0b01);
+        let a = flat(&tris);
+        for (o, d) in [
+            (Vec3::new(0.25, 0.25, 0.5), -Vec3::Z),
+            (Vec3::new(0.25, 0.25, -0.5), Vec3::Z),
+            (Vec3::new(0.25, 0.25, 3.0), -Vec3::Z),
+        ] {
+            let ray = Ray::new(o, d);
+            for t_max in [f32::INFINITY, 0.5, 0.500_000_06, 2.0, 3.0] {
+                same(&a, &tris, &ray, 0.0, t_max);
+            }
+        }
+    }
+
+    #[test]
+    fn subnormal_origins_and_directions_agree_with_brute_force() {
+        // A floor at z = 0 and a box face at x = 0: rays whose origin and
+        // direction components are subnormal or just above, where the f32
+        // products of the cull underflow. (The cull's absolute term is
+        // argued in `pack_ahead`, not shown necessary here: these rays agree
+        // without it too.)
+        let tris = [
+            [
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(1.0, -1.0, 0.0),
+                Vec3::new(1.0, 1.0, 0.0),
+            ],
+            [
+                Vec3::new(-1.0, -1.0, 0.0),
+                Vec3::new(1.0, 1.0, 0.0),
+                Vec3::new(-1.0, 1.0, 0.0),
+            ],
+            [
+                Vec3::new(0.0, -1.0, 0.0),
+                Vec3::new(0.0, 1.0, 0.0),
+                Vec3::new(0.0, 0.0, 1.0),
+            ],
+        ];
+        let a = flat(&tris);
+        let mut n = 0;
+        for h in [1e-44f32, 1e-40, 1e-38, 1.2e-38, 1e-37, 1e-30] {
+            for (o, d) in [
+                (Vec3::new(0.25, 0.1, h), -Vec3::Z),
+                (Vec3::new(0.25, 0.1, h), Vec3::new(1e-40, 0.0, -1.0)),
+                (Vec3::new(h, 0.1, 0.5), -Vec3::X),
+                (Vec3::new(-h, 0.1, 0.5), Vec3::new(1.0, -1e-39, 0.0)),
+                (Vec3::new(0.25, h, 0.5), Vec3::new(0.0, 0.0, -1.0)),
+            ] {
+                let ray = Ray::new(o, d);
+                let hit = Accel::intersect_brute_force(&tris, &ray, 0.0, f32::INFINITY);
+                n += hit.is_some() as u32;
+                let t = hit.map_or(1.0, |h| h.t);
+                let up = f32::from_bits(t.to_bits() + 1);
+                let down = f32::from_bits(t.to_bits() - 1);
+                for t_max in [f32::INFINITY, up, t, down, 2.0 * t] {
+                    same(&a, &tris, &ray, 0.0, t_max);
+                }
+            }
+        }
+        assert!(n >= 20, "{n} rays hit");
     }
 }
