@@ -150,7 +150,11 @@ def build_scene_dict(mi, path, spp, max_depth, rr_depth):
     scene_dir = os.path.dirname(os.path.abspath(path))
     expect_keys(desc, ["render", "camera", "materials", "media", "meshes"], path)
     r = desc.get("render", {})
-    expect_keys(r, ["width", "height", "spp", "max_depth", "rr_depth", "integrator"], path + ": render")
+    # `transmittance` picks voltrace's shadow-ray estimator (an algorithm, not
+    # the scene): Mitsuba's volpath has ratio tracking only (README,
+    # "Differences that cannot be removed").
+    expect_keys(r, ["width", "height", "spp", "max_depth", "rr_depth", "integrator", "transmittance"],
+                path + ": render")
     if r.get("integrator", "volpath") != "volpath":
         raise MappingError(f"{path}: render.integrator: only volpath is mapped")
     if max_depth is None:
