@@ -187,7 +187,8 @@ pub fn walk_segments(
 /// `SHADOW_ROULETTE_BELOW`, as the roulette past an interface keeps them.
 /// In the thick peer medium (`sigma_t` 50, mean free path 0.02) most
 /// shadow rays start more than `s = 0.12` from the boundary, and the bounded
-/// query mostly ends at the tree's root (issue 11). The query is made only
+/// query mostly ends at once (at the tree's root, or in the flat layout of
+/// few-triangle scenes at its plane cull; issue 11). The query is made only
 /// when `s` is under half the way to the light, where it can save a
 /// traversal of the rest.
 pub const DEEP_START_BOUND: f32 = SHADOW_ROULETTE_BELOW * SHADOW_ROULETTE_BELOW;
