@@ -172,8 +172,14 @@ fn shift_up(bins: &mut [i64; WINDOW], d: u32) {
 }
 
 /// Adds the integer `+-(mag << shift)` (in the sum's units) to the window
-/// `(bins, top)`. `mag < 2^48`, so `mag << (shift % 32)` fits 80 bits and
-/// spans at most three bins.
+/// `(bins, top)`. `mag < 2^48`, so the sample spans at most three bins.
+///
+/// The sample's highest bin is `h = (shift + bit_length(mag) - 1) / 32`; once
+/// the window `[t - 2, t]` is at or above it, the part of the sample inside
+/// the window is `Y = |X| >> 32 (t - 2)`, below `2^96`, and its three 32-bit
+/// slices go to the three bins: the same slices as cutting `X` at every bin
+/// edge and dropping those below the window (the module docs), computed with
+/// one shift and no per-bin branch.
 #[inline]
 pub(crate) fn add_raw(
     bins: &mut [i64; WINDOW],
@@ -185,31 +191,29 @@ pub(crate) fn add_raw(
     if mag == 0 {
         return;
     }
-    let j0 = (shift / BIN_BITS) as i32;
-    let w = (mag as u128) << (shift % BIN_BITS);
-    let lead = 127 - w.leading_zeros();
-    let h = j0 + (lead / BIN_BITS) as i32;
-    let t = if *top == EMPTY {
+    debug_assert!(mag < 1 << 48);
+    let h = (shift + 63 - mag.leading_zeros()) / BIN_BITS;
+    // An empty sum's `top` (255) is above every real `h`; its bins are zero.
+    if *top == EMPTY || h > *top as u32 {
+        if *top != EMPTY {
+            shift_up(bins, h - *top as u32);
+        }
         *top = h as u8;
-        h
+    }
+    let t = *top as i32;
+    // Position of the sample's lowest bit above the window's lowest bit,
+    // `32 (t - 2)`: at most 95, since the sample ends at or below bin `t`.
+    let r = shift as i32 - BIN_BITS as i32 * (t - 2);
+    let y: u128 = if r >= 0 {
+        (mag as u128) << r
     } else {
-        let t = *top as i32;
-        if h > t {
-            shift_up(bins, (h - t) as u32);
-            *top = h as u8;
-            h
-        } else {
-            t
-        }
+        mag.checked_shr(r.unsigned_abs()).unwrap_or(0) as u128
     };
-    // Window index of the sample's lowest bin j0.
-    let base = j0 - (t - 2);
-    for k in 0..WINDOW as i32 {
-        let idx = base + k;
-        if (0..WINDOW as i32).contains(&idx) {
-            let s = ((w >> (BIN_BITS as i32 * k)) & SLICE_MASK) as i64;
-            bins[idx as usize] += if negative { -s } else { s };
-        }
+    // Two's complement of the slices when negative: `(s ^ m) - m`.
+    let m = -(negative as i64);
+    for (k, bin) in bins.iter_mut().enumerate() {
+        let s = ((y >> (BIN_BITS as usize * k)) & SLICE_MASK) as i64;
+        *bin += (s ^ m) - m;
     }
 }
 
