@@ -47,6 +47,7 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::cwbvh::node::{CwBvhNode, extract_byte64};
 use obvhs::triangle::Triangle;
+use wide::{CmpGt, f32x8, i32x8};
 
 use crate::math::Ray;
 
@@ -525,37 +526,29 @@ impl NodeRay {
         } else {
             (&node.child_min_z, &node.child_max_z)
         };
-        // Four children at a time (glam's `Vec4` is one SSE register): the
-        // same products, sums and differences as one child at a time, so the
-        // same slab distances. A NaN distance (an infinite node extent over a
-        // near-zero direction component) keeps the child: `!(lo > hi)`.
-        let q = |v: &[u8; 8], i: usize| {
-            Vec4::new(
-                f32::from(v[i]),
-                f32::from(v[i + 1]),
-                f32::from(v[i + 2]),
-                f32::from(v[i + 3]),
-            )
-        };
+        // All eight children at once (`f32x8`): the same products, sums and
+        // differences per child as one child at a time, so the same slab
+        // distances; `fast_max` / `fast_min` are `maxps` / `minps`, which
+        // return the second operand when either is NaN, as glam's `Vec4` did.
+        // A NaN distance (an infinite node extent over a near-zero direction
+        // component) keeps the child: `!(lo > hi)`.
+        let q = |v: &[u8; 8]| f32x8::from_i32x8(i32x8::new(v.map(i32::from)));
+        let s = |x: f32| f32x8::splat(x);
+        let tx0 = q(x0) * s(a.x) + s(b.x) - s(err.x);
+        let ty0 = q(y0) * s(a.y) + s(b.y) - s(err.y);
+        let tz0 = q(z0) * s(a.z) + s(b.z) - s(err.z);
+        let tx1 = q(x1) * s(a.x) + s(b.x) + s(err.x);
+        let ty1 = q(y1) * s(a.y) + s(b.y) + s(err.y);
+        let tz1 = q(z1) * s(a.z) + s(b.z) + s(err.z);
+        let lo = tx0.fast_max(ty0).fast_max(tz0).fast_max(s(t_min));
+        let hi = tx1.fast_min(ty1).fast_min(tz1).fast_min(s(t_max));
+        let mut hits = !lo.cmp_gt(hi).move_mask() as u32 & 0xff;
         let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-        let (t_min4, t_max4) = (Vec4::splat(t_min), Vec4::splat(t_max));
         let mut mask = 0;
-        for first in [0, 4] {
-            let tx0 = q(x0, first) * a.x + b.x - err.x;
-            let ty0 = q(y0, first) * a.y + b.y - err.y;
-            let tz0 = q(z0, first) * a.z + b.z - err.z;
-            let tx1 = q(x1, first) * a.x + b.x + err.x;
-            let ty1 = q(y1, first) * a.y + b.y + err.y;
-            let tz1 = q(z1, first) * a.z + b.z + err.z;
-            let lo = tx0.max(ty0).max(tz0).max(t_min4);
-            let hi = tx1.min(ty1).min(tz1).min(t_max4);
-            let hits = !lo.cmpgt(hi).bitmask() & 0xf;
-            for j in 0..4 {
-                if hits & (1 << j) != 0 {
-                    let c = first + j;
-                    mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
-                }
-            }
+        while hits != 0 {
+            let c = hits.trailing_zeros() as usize;
+            hits &= hits - 1;
+            mask |= extract_byte64(child_bits8, c) << extract_byte64(bit_index8, c);
         }
         mask
     }
