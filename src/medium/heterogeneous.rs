@@ -2,12 +2,11 @@
 //! times per-density coefficients, with a majorant grid built at load time.
 
 use super::MediumParams;
-use super::dda::clip_unit_cube_f64;
 use super::density::Density;
 use super::majorant::{MajorantGrid, MajorantKind};
 use crate::math::{Ray, Rgb, Vec3};
 use crate::phase::PhaseFunction;
-use glam::{Affine3A, DAffine3};
+use glam::{Affine3A, DAffine3, DVec3};
 
 /// World placement of the medium's local unit cube `[0, 1]^3`.
 ///
@@ -20,6 +19,12 @@ pub struct Placement {
     world_to_local: Affine3A,
     world_to_local_f64: DAffine3,
     local_to_world: Affine3A,
+    /// World image of the local origin (on the three faces `local_a = 0`).
+    near_corner: DVec3,
+    /// Per local axis `a`, a world point on the face `local_a = 1`.
+    far_faces: [DVec3; 3],
+    /// Rows of the world-to-local matrix: `local_a(p) = rows[a] . (p - near_corner)`.
+    rows: [DVec3; 3],
 }
 
 impl Placement {
@@ -39,7 +44,11 @@ impl Placement {
             local_to_world.translation.as_dvec3(),
         );
         let w2l = l2w.inverse();
+        let near_corner = l2w.translation;
         Self {
+            near_corner,
+            far_faces: [0, 1, 2].map(|a| near_corner + l2w.matrix3.col(a)),
+            rows: [0, 1, 2].map(|a| w2l.matrix3.row(a)),
             world_to_local: Affine3A::from_cols(
                 w2l.matrix3.x_axis.as_vec3().into(),
                 w2l.matrix3.y_axis.as_vec3().into(),
@@ -65,6 +74,52 @@ impl Placement {
     /// Local unit cube to world.
     pub fn local_to_world(&self) -> Affine3A {
         self.local_to_world
+    }
+
+    /// The part of `[t0, t1]` of the world ray `o + t d` inside the placed
+    /// cube (a slab test in `f64`), or `None` if it is empty, NaN or `o` or
+    /// `d` is not finite.
+    ///
+    /// Each face's distance is taken from a world point on that face:
+    /// `local_a(o) = rows[a] . (o - near_corner)` and `1 - local_a(o) =
+    /// rows[a] . (far_faces[a] - o)`. The differences of `f32` coordinates
+    /// are exact or nearly so in `f64`, so the error is relative to the
+    /// distance from the face, not to the cube's size. Transforming `o` into
+    /// the cube first and subtracting from 1 there lost every depth below
+    /// `2^-53` of the cube's size: in a slab 1000 units deep, scattering
+    /// points 1e-14 under the face (a density of 1e14) read as on the face,
+    /// their shadow rays saw no medium, and the slab shone twice as bright.
+    pub fn clip_f64(&self, o: DVec3, d: DVec3, t0: f64, t1: f64) -> Option<(f64, f64)> {
+        if !(o.is_finite() && d.is_finite()) {
+            return None;
+        }
+        let mut near = t0;
+        let mut far = t1;
+        for a in 0..3 {
+            let row = self.rows[a];
+            let above_near = row.dot(o - self.near_corner);
+            let below_far = row.dot(self.far_faces[a] - o);
+            let rate = row.dot(d);
+            if rate == 0.0 {
+                if !(above_near >= 0.0 && below_far >= 0.0) {
+                    return None;
+                }
+                continue;
+            }
+            let inv = 1.0 / rate;
+            let (mut ta, mut tb) = (-above_near * inv, below_far * inv);
+            if ta > tb {
+                std::mem::swap(&mut ta, &mut tb);
+            }
+            if ta > near {
+                near = ta;
+            }
+            if tb < far {
+                far = tb;
+            }
+        }
+        // Also `None` for a NaN t0 or t1.
+        if near < far { Some((near, far)) } else { None }
     }
 
     /// The world-space axis-aligned bounding box of the placed cube.
@@ -235,19 +290,20 @@ impl Heterogeneous {
 
     /// The local ray and the part of `[t0, t1]` inside the cube, if any.
     ///
-    /// The transform and the slab clip run in `f64` and the ends are rounded
-    /// to the nearest `f32` once, so each end is within half an `f32` ulp of
-    /// itself (`2^-24 |t|`) plus the `f64` clip's error (a few `2^-53` of
-    /// `(|o_a| + 1) / |d_a|` in local units, for the slab of axis `a` that
-    /// sets it: ~1e-12 relative on a ray 1e-4 rad under a face), however
-    /// grazing the ray. `None` for NaN or infinite rays (see
-    /// [`clip_unit_cube_f64`]).
+    /// The slab clip runs in `f64` in world space ([`Placement::clip_f64`])
+    /// and the ends are rounded to the nearest `f32` once, so each end is
+    /// within half an `f32` ulp of itself (`2^-24 |t|`) plus the clip's error
+    /// (a few `2^-53` of the distance to the face that sets it over the
+    /// ray's rate of approach to it), however grazing the ray and however
+    /// close to a face. `None` for NaN or infinite rays.
     #[inline]
     pub fn segment(&self, ray: &Ray, t0: f32, t1: f32) -> Option<(LocalRay, f32, f32)> {
+        let (a, b) =
+            self.placement
+                .clip_f64(ray.o.as_dvec3(), ray.d.as_dvec3(), t0 as f64, t1 as f64)?;
         let m = &self.placement.world_to_local_f64;
         let o = m.transform_point3(ray.o.as_dvec3());
         let d = m.transform_vector3(ray.d.as_dvec3());
-        let (a, b) = clip_unit_cube_f64(o, d, t0 as f64, t1 as f64)?;
         let (a, b) = (a as f32, b as f32);
         // (a, b) are ordered and not NaN here; rounding may close the gap.
         if a >= b {
