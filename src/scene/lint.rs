@@ -32,6 +32,7 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
     }
     zero_area_lamps(desc, scene, &mut out);
     unused_media(desc, &mut out);
+    dense_media_at_coarse_surfaces(scene, &mut out);
     if let Some(w) = camera_sees_nothing(scene) {
         out.push(w);
     }
@@ -151,4 +152,72 @@ fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
             n * n
         ),
     ))
+}
+
+/// Mean free paths shorter than this many times the distance a ray origin is
+/// moved off a surface get a warning ([`dense_media_at_coarse_surfaces`]).
+const OFFSET_BIAS_WARNING: f32 = 1e-3;
+
+/// A medium so dense that its mean free path is comparable to the `f32`
+/// spacing of the coordinates of the surfaces it touches.
+///
+/// A ray leaving a surface starts a few `f32` ulps of the hit point's
+/// coordinates off it ([`crate::geometry::offset_ray_origin`]; the hit's
+/// error bound along the normal, doubled, plus one rounding away, and at
+/// least 2^-100): the sliver between the surface and the new origin is not
+/// part of the ray. Inside a medium that skips an optical depth of about
+/// `sigma_t delta / |cos|` per crossing (`delta` the offset, `cos` the
+/// ray's angle to the normal): a bias of that relative size. A face through
+/// 0 (a floor at y = 0) has a tiny `delta`; a face at y = 1000 has 3 ulps of
+/// 1000, 1.8e-4, so a density of 1000 there skips 0.18 mean free paths per
+/// crossing (a Seeliger slab measured 19% dark). Positions are `f32`, so
+/// such a scene cannot be rendered exactly; it is warned about (an estimate
+/// per medium, from the largest `sigma_t` and the largest offset over the
+/// medium's interface meshes and every non-interface mesh), not refused.
+fn dense_media_at_coarse_surfaces(scene: &Scene, out: &mut Vec<KeyError>) {
+    let g = &scene.geometry;
+    // The largest origin offset over a mesh's triangles: 3 ulps of the
+    // triangle's coordinates along its normal (2^-24 relative each).
+    let offset_of_mesh = |m: u32| -> f32 {
+        g.mesh_prims(m)
+            .map(|p| {
+                let [a, b, c] = g.triangle(p);
+                let far = a.abs().max(b.abs()).max(c.abs());
+                3.0 * f32::EPSILON * 0.5 * g.normal(p).abs().dot(far)
+            })
+            .fold(0.0, f32::max)
+    };
+    for (mi, medium) in scene.media.iter().enumerate() {
+        let sigma = match medium {
+            crate::medium::Medium::Homogeneous(h) => h.sigma_t().max_element(),
+            crate::medium::Medium::Heterogeneous(h) => h.k_t_max() * h.majorant().global_max(),
+        };
+        if sigma.is_nan() || sigma <= 0.0 {
+            continue;
+        }
+        let mi = mi as u32;
+        let delta = (0..g.mesh_count())
+            .filter(|&m| {
+                let s = &scene.surfaces[m as usize];
+                !s.is_interface || s.interior == Some(mi) || s.exterior == Some(mi)
+            })
+            .map(offset_of_mesh)
+            .fold(0.0, f32::max)
+            .max(2f32.powi(-100));
+        let skipped = sigma * delta;
+        if skipped > OFFSET_BIAS_WARNING {
+            out.push(KeyError::new(
+                format!("media.{}", scene.medium_names[mi as usize]),
+                "",
+                format!(
+                    "is so dense (sigma_t up to {sigma:.3e} per unit) that rays leaving the \
+                     surfaces it touches, whose origins are moved up to {delta:.2e} off them \
+                     (f32 spacing of their coordinates), skip about {skipped:.1e} mean free \
+                     paths per crossing: where rays cross those surfaces, expect a bias of up to \
+                     that relative size (more at grazing angles); scale the scene up and the \
+                     density down, or move it toward the origin"
+                ),
+            ));
+        }
+    }
 }
