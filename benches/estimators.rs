@@ -53,14 +53,17 @@ fn fields() -> Vec<Field> {
         Field {
             name: "ramp",
             medium: medium(
-                Density::Ramp(Ramp::between(
-                    Vec3::new(0.0, 0.5, 0.5),
-                    Vec3::new(1.0, 0.5, 0.5),
-                    0.2,
-                    3.0,
-                    Vec3::ZERO,
-                    Vec3::ONE,
-                )),
+                Density::Ramp(
+                    Ramp::between(
+                        Vec3::new(0.0, 0.5, 0.5),
+                        Vec3::new(1.0, 0.5, 0.5),
+                        0.2,
+                        3.0,
+                        Vec3::ZERO,
+                        Vec3::ONE,
+                    )
+                    .unwrap(),
+                ),
                 grid,
             ),
             ray: diag,

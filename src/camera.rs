@@ -93,14 +93,11 @@ impl Camera {
         width: u32,
         height: u32,
     ) -> Result<Self, CameraError> {
-        let forward = (at - from).normalize_or_zero();
-        if forward == Vec3::ZERO || !forward.is_finite() {
-            return Err(CameraError::NoViewDirection);
-        }
-        let up_unit = up.normalize_or_zero();
-        if up_unit == Vec3::ZERO || !up_unit.is_finite() {
-            return Err(CameraError::NoUp);
-        }
+        // In f64: `at - from` and the squared lengths overflow f32 for
+        // coordinates beyond about 1e19 (and underflow below 1e-19).
+        let forward = crate::math::unit_vector(at.as_dvec3() - from.as_dvec3())
+            .ok_or(CameraError::NoViewDirection)?;
+        let up_unit = crate::math::unit_vector(up.as_dvec3()).ok_or(CameraError::NoUp)?;
         // Angle to the line of sight (either way along it), from the sine.
         let sin = forward.cross(up_unit).length().min(1.0);
         let angle_deg = sin.asin().to_degrees();

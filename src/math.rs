@@ -40,6 +40,15 @@ pub fn safe_sqrt(x: f32) -> f32 {
     x.max(0.0).sqrt()
 }
 
+/// The unit vector along `v`, normalised in `f64`: exact to an `f32`
+/// rounding for every finite `v` whose squared length over- or underflows
+/// `f32` (components beyond about 1.8e19 or below 1e-19, which an `f32`
+/// `normalize` turns into zero or NaN). `None` for a zero or non-finite `v`.
+pub fn unit_vector(v: DVec3) -> Option<Vec3> {
+    let u = v.normalize_or_zero().as_vec3();
+    (u != Vec3::ZERO && u.is_finite()).then_some(u)
+}
+
 /// An orthonormal frame `(s, t, n)` around a unit vector `n`.
 ///
 /// Built with the branchless construction of Duff et al. 2017, "Building an

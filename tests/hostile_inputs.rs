@@ -290,6 +290,15 @@ fn cases() -> Vec<Case> {
             &["render.seed = -1", ">= 0"],
         ),
         case(
+            "max_depth beyond u32",
+            Replace("max_depth = 4", "max_depth = 10000000000"),
+            &[
+                "render.max_depth = 10000000000",
+                "too large",
+                "0..=4294967295",
+            ],
+        ),
+        case(
             "seed string",
             Replace("seed = 3", "seed = \"x\""),
             &["render.seed = \"x\"", "an integer"],
@@ -1471,6 +1480,23 @@ fn cases() -> Vec<Case> {
                 "type = \"global\", resolution = 4",
             ),
             &["media.smoke.majorant.resolution = 4", "unknown key"],
+        ),
+        case(
+            "ramp end a subnormal distance from start",
+            Replace(
+                SMOKE,
+                "density = { type = \"ramp\", start = [0, 0, 0], end = [0, 0, 1e-44], start_value = 1, end_value = 2 }\nbounds = { min = [0.8, 0, -0.5], max = [1.6, 0.8, 0.3] }",
+            ),
+            &[
+                "media.smoke.density.end",
+                "too close to start",
+                "overflows f32",
+            ],
+        ),
+        case(
+            "density_scale times sigma overflows f32",
+            Replace("sigma_s = 1\n", "sigma_s = 10\ndensity_scale = 1e38\n"),
+            &["media.smoke.density_scale = 1e38", "overflows f32"],
         ),
         case(
             "density_scale negative",

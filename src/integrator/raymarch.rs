@@ -27,7 +27,11 @@
 //! emitters and the environment seen directly are attenuated.
 //!
 //! This computes exactly the single-scattering quantity of
-//! [`super::volpath`] with `max_depth = 1`.
+//! [`super::volpath`] with `max_depth = 1` for media that do not both emit
+//! and scatter: a medium's emission scattered once is not integrated (it
+//! would need a sphere of directions at every step), so the scene loader
+//! refuses the marcher for such media (`refuse_scattered_emission` in
+//! `scene::build`) instead of returning the directly seen emission alone.
 //!
 //! ## Termination
 //!

@@ -51,15 +51,23 @@ impl Ramp {
     /// The ramp from `start` (density `v0`) to `end` (`v1`), both given in
     /// medium space, for a medium whose local unit cube spans the medium-space
     /// box `[min, max]`. For local coordinates pass `min = 0`, `max = 1`.
-    pub fn between(start: Vec3, end: Vec3, v0: f32, v1: f32, min: Vec3, max: Vec3) -> Self {
+    ///
+    /// Computed in `f64` (`|end - start|^2` underflows `f32` for points closer
+    /// than about 1e-19); `None` if the gradient or offset is not a finite
+    /// `f32` (points so close that the ramp is steeper than `f32` holds).
+    pub fn between(start: Vec3, end: Vec3, v0: f32, v1: f32, min: Vec3, max: Vec3) -> Option<Self> {
+        let (start, end) = (start.as_dvec3(), end.as_dvec3());
+        let (min, max) = (min.as_dvec3(), max.as_dvec3());
         let e = end - start;
         let e = e / e.length_squared();
-        Self {
-            gradient: (max - min) * e,
-            offset: (min - start).dot(e),
+        let gradient = ((max - min) * e).as_vec3();
+        let offset = (min - start).dot(e) as f32;
+        (gradient.is_finite() && offset.is_finite()).then_some(Self {
+            gradient,
+            offset,
             v0,
             v1,
-        }
+        })
     }
 }
 
@@ -508,7 +516,8 @@ mod tests {
             3.0,
             min,
             max,
-        );
+        )
+        .unwrap();
         let blobs = Blobs {
             blobs: vec![
                 Blob::new(Vec3::new(0.0, 0.25, 2.5), 0.1, 4.0, min, max),
@@ -547,14 +556,9 @@ mod tests {
     #[test]
     fn procedural_bounds_hold() {
         let fields: Vec<Density> = vec![
-            Density::Ramp(Ramp::between(
-                Vec3::ZERO,
-                Vec3::ONE,
-                2.0,
-                0.0,
-                Vec3::ZERO,
-                Vec3::ONE,
-            )),
+            Density::Ramp(
+                Ramp::between(Vec3::ZERO, Vec3::ONE, 2.0, 0.0, Vec3::ZERO, Vec3::ONE).unwrap(),
+            ),
             Density::Blobs(Blobs {
                 blobs: vec![Blob::new(
                     Vec3::new(0.3, 0.6, 0.5),

@@ -153,7 +153,9 @@ impl Mixture {
                 component: None,
                 name: "components",
                 value: String::new(),
-                problem: "a mixture needs at least one component with a positive weight".into(),
+                problem: "a mixture needs at least one component with a positive weight (weights are f32: \
+                          below about 1e-38 they count as 0)"
+                    .into(),
             });
         }
         let mut cum = 0.0f64;

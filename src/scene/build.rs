@@ -18,6 +18,7 @@ use crate::integrator::{
 use crate::light::{AreaLight, Light};
 use crate::material::Material;
 use crate::math::{Ray, Rgb, Vec3};
+use crate::medium::Medium;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -219,8 +220,14 @@ fn color(key: &str, c: &ColorDesc, max: Option<f64>) -> Result<Rgb, KeyError> {
 }
 
 fn count(key: &str, v: i64, min: i64) -> Result<u32, KeyError> {
-    if v < min || v > u32::MAX as i64 {
+    if v < min {
         Err(KeyError::new(key, v, format!("must be >= {min}")))
+    } else if v > u32::MAX as i64 {
+        Err(KeyError::new(
+            key,
+            v,
+            format!("is too large: must be in {min}..={}", u32::MAX),
+        ))
     } else {
         Ok(v as u32)
     }
@@ -258,7 +265,12 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
         Some(s) => s,
         None => {
             if r.seed < 0 {
-                return Err(KeyError::new("render.seed", r.seed, "must be >= 0"));
+                return Err(KeyError::new(
+                    "render.seed",
+                    r.seed,
+                    "must be >= 0 (a scene file holds at most 2^63 - 1, TOML's largest \
+                     integer; --seed takes up to 2^64 - 1)",
+                ));
             }
             r.seed as u64
         }
@@ -438,7 +450,7 @@ fn check_raymarch_counts(m: &RayMarchSettings) -> Result<(), KeyError> {
 /// marcher's step when it is the integrator.
 fn check_steps(
     geometry: &Geometry,
-    media: &[crate::medium::Medium],
+    media: &[Medium],
     s: &RenderSettings,
     ov: &Overrides,
 ) -> Result<(), KeyError> {
@@ -468,6 +480,43 @@ fn check_steps(
 }
 
 /// The name of the ray marcher's step as the user gave it.
+/// The ray marcher integrates emission along the camera ray and light
+/// scattered once from the lights, but not a medium's own emission scattered
+/// once: for a medium that both emits and scatters its answer is not the
+/// single-scattering quantity of `volpath` with `max_depth = 1` (in an
+/// infinite medium of albedo `w` it gives `(1 - w) L_e` against `(1 - w^2)
+/// L_e`), so such scenes are refused rather than given a wrong reference.
+fn refuse_scattered_emission(
+    media: &[Medium],
+    names: &[String],
+    ov: &Overrides,
+) -> Result<(), KeyError> {
+    for (m, name) in media.iter().zip(names) {
+        let scatters = match m {
+            Medium::Homogeneous(h) => h.sigma_s != Rgb::ZERO,
+            Medium::Heterogeneous(h) => h.k_s() != Rgb::ZERO,
+        };
+        if m.has_emission() && scatters {
+            let key = if ov.integrator.is_some() {
+                "--integrator"
+            } else {
+                "render.integrator"
+            };
+            return Err(KeyError::new(
+                key,
+                "raymarch",
+                format!(
+                    "cannot render media.{name}, which both emits and scatters: the ray \
+                     marcher does not integrate emission scattered once, so its image \
+                     would miss that light; use volpath with max_depth = 1 (the same \
+                     single-scattering quantity), or a medium that does not scatter"
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn raymarch_step_key(ov: &Overrides) -> &'static str {
     if ov.raymarch_step.is_some() {
         "--step"
@@ -770,16 +819,19 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
                 direction,
                 irradiance,
             }) => {
-                let d = vec3(&format!("{key}.direction"), *direction)?;
-                if d.length_squared() == 0.0 {
+                vec3(&format!("{key}.direction"), *direction)?;
+                // Normalised from the f64 values as written: an f32
+                // `normalize` overflows beyond about 1e19 and underflows below
+                // 1e-19, giving a zero direction (a light that adds nothing).
+                let Some(d) = crate::math::unit_vector(glam::DVec3::from_array(*direction)) else {
                     return Err(KeyError::new(
                         format!("{key}.direction"),
-                        "[0, 0, 0]",
+                        format!("[{}, {}, {}]", direction[0], direction[1], direction[2]),
                         "must not be the zero vector",
                     ));
-                }
+                };
                 Light::Directional {
-                    direction: d.normalize(),
+                    direction: d,
                     irradiance: color(&format!("{key}.irradiance"), irradiance, None)?,
                 }
             }
@@ -812,6 +864,9 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         &media,
         camera.position,
     )?;
+    if marched {
+        refuse_scattered_emission(&media, &medium_names, ov)?;
+    }
     let scene = Scene {
         file: PathBuf::new(),
         settings,

@@ -552,13 +552,32 @@ impl HeterogeneousDesc {
                 MajorantKind::Grid { resolution: r }
             }
         };
-        Ok(Heterogeneous::new(
+        let per_unit = (params.sigma_a + params.sigma_s).max_element();
+        let medium = Heterogeneous::new(
             density,
             density_scale,
             params,
             Placement::from_local_to_world(l2w),
             kind,
-        ))
+        );
+        // Each factor may be a valid f32 while their product is not: an
+        // infinite extinction makes every tracking step zero (the medium
+        // turns into vacuum or the walk never ends).
+        let peak = medium.k_t_max() * medium.majorant().global_max();
+        if !medium.k_t().is_finite() || !peak.is_finite() {
+            return Err(KeyError::new(
+                k("density_scale"),
+                density_scale,
+                format!(
+                    "times the largest density ({}) and sigma_t per unit density ({}) \
+                     overflows f32 (largest finite 3.4e38): lower the density, the scale \
+                     or the coefficients",
+                    medium.majorant().global_max(),
+                    per_unit
+                ),
+            ));
+        }
+        Ok(medium)
     }
 }
 
@@ -677,10 +696,14 @@ impl DensityDesc {
                 }
                 let v0 = nonneg(&k("start_value"), *start_value)?;
                 let v1 = nonneg(&k("end_value"), *end_value)?;
-                (
-                    Density::Ramp(Ramp::between(s, e, v0, v1, min, max)),
-                    (min, max),
-                )
+                let ramp = Ramp::between(s, e, v0, v1, min, max).ok_or_else(|| {
+                    KeyError::new(
+                        k("end"),
+                        ScalarOrRgb::Rgb(e.to_array()),
+                        "is too close to start: the ramp's gradient (1 / distance) overflows f32",
+                    )
+                })?;
+                (Density::Ramp(ramp), (min, max))
             }
             DensityDesc::Blobs(BlobsDesc { blobs }) => {
                 let (min, max) = need()?;

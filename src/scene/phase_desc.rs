@@ -338,7 +338,8 @@ mod tests {
                 r#"phase = { type = "mix", components = [ { weight = 0, type = "hg", g = 0.8 } ] }"#
             )
             .unwrap_err(),
-            "media.fog.phase.components: a mixture needs at least one component with a positive weight"
+            "media.fog.phase.components: a mixture needs at least one component with a positive \
+             weight (weights are f32: below about 1e-38 they count as 0)"
         );
         assert_eq!(
             build(r#"phase = { type = "mix", components = [] }"#).unwrap_err(),
