@@ -161,19 +161,23 @@ pub fn clip_unit_cube_f64(o: DVec3, d: DVec3, t0: f64, t1: f64) -> Option<(f64, 
             continue;
         }
         let inv = 1.0 / d[a];
-        let (mut ta, mut tb) = ((0.0 - o[a]) * inv, (1.0 - o[a]) * inv);
-        if ta > tb {
-            std::mem::swap(&mut ta, &mut tb);
-        }
-        if ta > near {
-            near = ta;
-        }
-        if tb < far {
-            far = tb;
-        }
+        narrow_to_slab(&mut near, &mut far, (0.0 - o[a]) * inv, (1.0 - o[a]) * inv);
     }
     // Also `None` for a NaN t0 or t1.
     if near < far { Some((near, far)) } else { None }
+}
+
+/// Intersects `[near, far]` with a slab the ray is inside for `t` between
+/// `ta` and `tb` (either order). A NaN end leaves the range unchanged.
+#[inline]
+pub(crate) fn narrow_to_slab(near: &mut f64, far: &mut f64, ta: f64, tb: f64) {
+    let (ta, tb) = if ta > tb { (tb, ta) } else { (ta, tb) };
+    if ta > *near {
+        *near = ta;
+    }
+    if tb < *far {
+        *far = tb;
+    }
 }
 
 #[cfg(test)]

@@ -2,6 +2,7 @@
 //! times per-density coefficients, with a majorant grid built at load time.
 
 use super::MediumParams;
+use super::dda::narrow_to_slab;
 use super::density::Density;
 use super::majorant::{MajorantGrid, MajorantKind};
 use crate::math::{Ray, Rgb, Vec3};
@@ -107,16 +108,7 @@ impl Placement {
                 continue;
             }
             let inv = 1.0 / rate;
-            let (mut ta, mut tb) = (-above_near * inv, below_far * inv);
-            if ta > tb {
-                std::mem::swap(&mut ta, &mut tb);
-            }
-            if ta > near {
-                near = ta;
-            }
-            if tb < far {
-                far = tb;
-            }
+            narrow_to_slab(&mut near, &mut far, -above_near * inv, below_far * inv);
         }
         // Also `None` for a NaN t0 or t1.
         if near < far { Some((near, far)) } else { None }
