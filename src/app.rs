@@ -199,8 +199,15 @@ fn pixel_command(scene: &Scene, x: u32, y: u32) -> Result<()> {
     let (px, counters) = render::render_pixel(scene, x, y);
     let m = px.mean();
     let v = px.variance_of_mean();
+    // The ray marcher's "samples" are a fixed grid of sub-pixel rays: their
+    // spread over the pixel, not a Monte Carlo standard error.
+    let spread = if s.integrator == crate::integrator::IntegratorKind::RayMarch {
+        "subpixel spread of the mean"
+    } else {
+        "stderr"
+    };
     println!(
-        "pixel ({x}, {y}): {} samples, mean = [{:.6e}, {:.6e}, {:.6e}], stderr = [{:.3e}, {:.3e}, {:.3e}], non-finite = {}, rays/path = {:.2}",
+        "pixel ({x}, {y}): {} samples, mean = [{:.6e}, {:.6e}, {:.6e}], {spread} = [{:.3e}, {:.3e}, {:.3e}], non-finite = {}, rays/path = {:.2}",
         px.count(),
         m.x,
         m.y,

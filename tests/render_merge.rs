@@ -259,6 +259,11 @@ fn overlapping_missing_and_mismatched_parts_are_refused() {
         e.contains("pixels x 20..") && e.contains("in no part"),
         "{e}"
     );
+    // The whole missing region, not only its first tile.
+    assert!(
+        e.contains("more cells") && e.contains("missing pixels lie in x 20.."),
+        "{e}"
+    );
     // Seed, settings, scene.
     run_ok(
         &d,

@@ -127,10 +127,12 @@ fn check_coverage(cover: &[Coverage<'_>], width: u32, height: u32, spp: u32) -> 
     ys.sort_unstable();
     ys.dedup();
     let mut intervals: Vec<(u32, u32, usize)> = Vec::new();
+    // Cells with missing samples: (x0, x1, y0, y1, first missing range).
+    let mut missing: Vec<(u32, u32, u32, u32, u32, u32)> = Vec::new();
     for yw in ys.windows(2) {
         for xw in xs.windows(2) {
             let (x, y) = (xw[0], yw[0]);
-            let cell = format!("pixels x {}..{}, y {}..{}", xw[0], xw[1], yw[0], yw[1]);
+            let cell = || format!("pixels x {}..{}, y {}..{}", xw[0], xw[1], yw[0], yw[1]);
             intervals.clear();
             for (i, c) in cover.iter().enumerate() {
                 if c.crop.contains(x, y) {
@@ -143,18 +145,18 @@ fn check_coverage(cover: &[Coverage<'_>], width: u32, height: u32, spp: u32) -> 
             intervals.sort_unstable();
             let mut next = 0;
             let mut last: Option<usize> = None;
+            let mut hole: Option<(u32, u32)> = None;
             for &(a, b, i) in &intervals {
                 if a > next {
-                    return Err(usage(format!(
-                        "merge: sample indices {next}..{a} of {cell} are in no part"
-                    )));
+                    hole.get_or_insert((next, a));
                 }
                 if a < next {
                     let other = last.map_or(String::new(), |j| name(cover[j].path));
                     return Err(usage(format!(
-                        "merge: sample indices {a}..{} of {cell} are in both {other} and {} \
+                        "merge: sample indices {a}..{} of {} are in both {other} and {} \
                          (overlapping parts)",
                         next.min(b),
+                        cell(),
                         name(cover[i].path)
                     )));
                 }
@@ -162,11 +164,30 @@ fn check_coverage(cover: &[Coverage<'_>], width: u32, height: u32, spp: u32) -> 
                 last = Some(i);
             }
             if next < spp {
-                return Err(usage(format!(
-                    "merge: sample indices {next}..{spp} of {cell} are in no part"
-                )));
+                hole.get_or_insert((next, spp));
+            }
+            if let Some((a, b)) = hole {
+                missing.push((xw[0], xw[1], yw[0], yw[1], a, b));
             }
         }
+    }
+    if let Some(&(x0, x1, y0, y1, a, b)) = missing.first() {
+        let mut text = format!(
+            "merge: sample indices {a}..{b} of pixels x {x0}..{x1}, y {y0}..{y1} are in no part"
+        );
+        if missing.len() > 1 {
+            let (bx0, bx1, by0, by1) = missing
+                .iter()
+                .fold((u32::MAX, 0, u32::MAX, 0), |(a0, a1, b0, b1), m| {
+                    (a0.min(m.0), a1.max(m.1), b0.min(m.2), b1.max(m.3))
+                });
+            text.push_str(&format!(
+                " (and samples of {} more cells: the missing pixels lie in x {bx0}..{bx1}, \
+                 y {by0}..{by1})",
+                missing.len() - 1
+            ));
+        }
+        return Err(usage(text));
     }
     Ok(())
 }

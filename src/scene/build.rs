@@ -73,10 +73,17 @@ impl Overrides {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0 && (v as f32) > 0.0 && (v as f32).is_finite())
             {
+                // `{:e}` past f32's range: `1e300` printed in full is 301 digits.
+                let shown = if v.abs() > f32::MAX as f64 || (v != 0.0 && v.abs() < 1e-6) {
+                    format!("{v:e}")
+                } else {
+                    v.to_string()
+                };
                 return Err(KeyError::new(
                     flag,
-                    v,
-                    "must be a finite number > 0 (a length in scene units)",
+                    shown,
+                    "must be a finite number > 0 within f32's range (about 1.2e-38 to 3.4e38; \
+                     a length in scene units)",
                 ));
             }
         }

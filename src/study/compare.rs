@@ -22,7 +22,7 @@ pub fn format_metrics(m: &Metrics, test: &Image, eps: f64) -> String {
          MAE             {:.6e}\n\
          mean error      {:+.6e}   (test - reference)\n\
          max |error|     {:.6e}\n\
-         bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; uses both variance layers)",
+         bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; uses both variance layers){}",
         test.width,
         test.height,
         spp,
@@ -35,7 +35,21 @@ pub fn format_metrics(m: &Metrics, test: &Image, eps: f64) -> String {
         m.bias2,
         m.bias2_se,
         m.bias_z(),
+        correlated_hint(m),
     )
+}
+
+/// The bias^2 estimate subtracts both images' variances from the MSE, which
+/// assumes independent images; images rendered with the same seed, or one
+/// containing the other's samples, differ less than that, and the estimate
+/// comes out significantly negative. Said so rather than left as a puzzle.
+fn correlated_hint(m: &Metrics) -> &'static str {
+    if m.bias_z() < -3.0 {
+        "\n                (significantly negative: the images are not independent, e.g. the \
+         same seed or shared samples, so this estimate does not apply)"
+    } else {
+        ""
+    }
 }
 
 /// Writes the error image: a `.png` gets the false-colour per-pixel relative
