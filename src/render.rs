@@ -272,6 +272,16 @@ pub fn summary(scene: &Scene, out: &RenderOutput) -> String {
             crate::integrator::volpath::MAX_NULL_CROSSINGS
         ));
     }
+    if c.medium_mismatches > 0 {
+        s.push_str(&format!(
+            "\nwarning: {} medium-interface crossings found the ray in a medium other than the one \
+             declared on the side it came from: the scene's interior/exterior declarations \
+             contradict each other (media boxes sharing a face? a nested boundary without its \
+             exterior? an orthographic camera plane across a boundary?), so the image is wrong \
+             where those rays go",
+            c.medium_mismatches
+        ));
+    }
     if c.depth_capped_paths > 0 {
         s.push_str(&format!("\nwarning: {} paths were cut at the hard cap of {} scattering events (biased; an albedo-1 scene?)", c.depth_capped_paths, crate::integrator::volpath::MAX_PATH_DEPTH));
     }

@@ -185,6 +185,10 @@ pub struct Counters {
     /// Steps taken along camera rays by the ray marcher (its tails beyond
     /// the scene bounds included).
     pub march_steps: u64,
+    /// Medium-interface crossings at which the ray was in a medium other
+    /// than the one the interface declares on that side (contradictory
+    /// `interior` / `exterior` declarations); reported when non-zero.
+    pub medium_mismatches: u64,
     /// Per-medium estimator counters, indexed like `Scene::media` (stored
     /// apart, with names, in part files: `render::part::CounterMeta`).
     #[serde(skip)]
@@ -200,6 +204,7 @@ impl Counters {
             stuck_paths: 0,
             depth_capped_paths: 0,
             march_steps: 0,
+            medium_mismatches: 0,
             media: vec![MediumStats::default(); n_media],
         }
     }
@@ -211,6 +216,7 @@ impl Counters {
         self.stuck_paths += other.stuck_paths;
         self.depth_capped_paths += other.depth_capped_paths;
         self.march_steps += other.march_steps;
+        self.medium_mismatches += other.medium_mismatches;
         for (a, b) in self.media.iter_mut().zip(&other.media) {
             a.merge(b);
         }

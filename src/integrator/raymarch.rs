@@ -224,7 +224,7 @@ pub fn radiance_with(
         let surface = &scene.surfaces[h.mesh as usize];
         l += tr * surface.material.emitted(h.ng, ray.d);
         if surface.material == Material::Null {
-            medium = scene.medium_after(&h, ray.d, medium);
+            medium = scene.medium_after(&h, ray.d, medium, &mut counters.medium_mismatches);
             ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;
         }

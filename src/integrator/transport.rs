@@ -245,7 +245,19 @@ fn walk_gathered<S: ShadowSegments>(
         let Some(c) = crossings.get(i) else {
             break;
         };
-        medium = scene.medium_after_prim(c.prim, d, medium);
+        // A second triangle of the same mesh crossed at the same `t` (a ray
+        // through a shared edge) is one crossing of that surface, not a
+        // contradiction of its declarations.
+        let repeat = i > 0
+            && crossings[i - 1].t == c.t
+            && scene.geometry.mesh_of(crossings[i - 1].prim) == scene.geometry.mesh_of(c.prim);
+        let mut ignored = 0;
+        let mismatches = if repeat {
+            &mut ignored
+        } else {
+            &mut counters.medium_mismatches
+        };
+        medium = scene.medium_after_prim(c.prim, d, medium, mismatches);
         start = c.t;
         if medium.is_some() {
             tr = segments.before_crossing(tr);
@@ -336,7 +348,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
             }
         }
         let h = scene.geometry.surface_hit(h);
-        medium = scene.medium_after(&h, d, medium);
+        medium = scene.medium_after(&h, d, medium, &mut counters.medium_mismatches);
         o = h.spawn_origin(d);
     }
     tr

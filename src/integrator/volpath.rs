@@ -590,7 +590,7 @@ pub fn radiance_split<S: RadianceSink>(
                 break;
             }
             if use_media {
-                medium = scene.medium_after(&h, ray.d, medium);
+                medium = scene.medium_after(&h, ray.d, medium, &mut counters.medium_mismatches);
             }
             ray = Ray::new(h.spawn_origin(ray.d), ray.d);
             continue;

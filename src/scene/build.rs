@@ -1004,6 +1004,66 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
 /// interface tell which medium the eye is in.
 fn check_camera_medium(scene: &Scene) -> Result<(), KeyError> {
     let cam = &scene.camera;
+    // A perspective camera's rays start at the eye; an orthographic one's
+    // across its whole image plane, so a grid of points on it is checked
+    // (a plane that straddles a medium's boundary gave every ray the
+    // declared medium, fogging the rays that start outside it).
+    let mut starts = vec![cam.position];
+    if let Projection::Orthographic { half_width } = cam.projection {
+        let half_height = half_width * cam.height as f32 / cam.width as f32;
+        const N: i32 = 8;
+        for i in -N..=N {
+            for j in -N..=N {
+                let (u, v) = (i as f32 / N as f32, j as f32 / N as f32);
+                starts
+                    .push(cam.position + cam.right * (u * half_width) + cam.up * (v * half_height));
+            }
+        }
+    }
+    for (k, &start) in starts.iter().enumerate() {
+        if let Some((inside, mesh, expected)) = medium_seen_from(scene, start)
+            && expected != scene.camera_medium
+        {
+            let name = |m: Option<u32>| match m {
+                Some(i) => format!("\"{}\"", scene.medium_names[i as usize]),
+                None => "none (vacuum)".to_string(),
+            };
+            let place = if k == 0 {
+                "the camera is".to_string()
+            } else {
+                format!(
+                    "the orthographic camera's image plane straddles a medium boundary: its \
+                     point [{}, {}, {}] is",
+                    start.x, start.y, start.z
+                )
+            };
+            return Err(KeyError::new(
+                "camera.medium",
+                name(scene.camera_medium),
+                format!(
+                    "{place} {} {} whose {} medium is {}; set camera.medium to match{}",
+                    if inside { "inside" } else { "outside" },
+                    scene.surfaces[mesh as usize].name,
+                    if inside { "interior" } else { "exterior" },
+                    name(expected),
+                    if k == 0 {
+                        ""
+                    } else {
+                        " (every ray of an orthographic camera starts in camera.medium: keep \
+                         its image plane on one side of every boundary)"
+                    }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The medium declared on the side of the first medium interface seen from
+/// `p` (in a few directions): `(inside, mesh, medium)`, or `None` if no ray
+/// from `p` meets an interface first.
+fn medium_seen_from(scene: &Scene, p: Vec3) -> Option<(bool, u32, Option<u32>)> {
+    let cam = &scene.camera;
     let dirs = [
         cam.forward,
         -cam.forward,
@@ -1013,10 +1073,8 @@ fn check_camera_medium(scene: &Scene) -> Result<(), KeyError> {
         -cam.right,
         (cam.forward + cam.up + cam.right).normalize(),
     ];
-    // An orthographic camera's rays start on the image plane, not the eye:
-    // use the centre of the image plane, which is the eye position.
     for d in dirs {
-        let ray = Ray::new(cam.position, d);
+        let ray = Ray::new(p, d);
         let Some(hit) = scene.geometry.intersect(&ray, 0.0, f32::INFINITY) else {
             continue;
         };
@@ -1025,25 +1083,11 @@ fn check_camera_medium(scene: &Scene) -> Result<(), KeyError> {
             continue;
         }
         let inside = d.dot(hit.ng) > 0.0;
-        let expected = if inside { s.interior } else { s.exterior };
-        if expected != scene.camera_medium {
-            let name = |m: Option<u32>| match m {
-                Some(i) => format!("\"{}\"", scene.medium_names[i as usize]),
-                None => "none (vacuum)".to_string(),
-            };
-            return Err(KeyError::new(
-                "camera.medium",
-                name(scene.camera_medium),
-                format!(
-                    "the camera is {} {} whose {} medium is {}; set camera.medium to match",
-                    if inside { "inside" } else { "outside" },
-                    s.name,
-                    if inside { "interior" } else { "exterior" },
-                    name(expected)
-                ),
-            ));
-        }
-        return Ok(());
+        return Some((
+            inside,
+            hit.mesh,
+            if inside { s.interior } else { s.exterior },
+        ));
     }
-    Ok(())
+    None
 }

@@ -74,33 +74,59 @@ pub struct Scene {
 impl Surface {
     /// The medium past this surface for a ray whose direction has dot
     /// product `facing` with the geometric normal (negative: entering the
-    /// interior), coming from `current`.
+    /// interior), coming from `current`. A ray that reaches an interface in
+    /// a medium other than the one declared on the side it comes from adds
+    /// one to `mismatches` (the declarations contradict each other: media
+    /// boxes sharing a face, a nested box without its `exterior`, an
+    /// orthographic camera plane across a boundary); the declared medium on
+    /// the far side is entered all the same.
     #[inline]
-    fn medium_after(&self, facing: f32, current: Option<u32>) -> Option<u32> {
+    fn medium_after(&self, facing: f32, current: Option<u32>, mismatches: &mut u64) -> Option<u32> {
         if !self.is_interface {
-            current
-        } else if facing < 0.0 {
-            self.interior
-        } else {
-            self.exterior
+            return current;
         }
+        let (from, to) = if facing < 0.0 {
+            (self.exterior, self.interior)
+        } else {
+            (self.interior, self.exterior)
+        };
+        if from != current {
+            *mismatches += 1;
+        }
+        to
     }
 }
 
 impl Scene {
     /// The medium a ray enters when it crosses surface `hit` travelling along
-    /// `d`, given that it was in `current`.
+    /// `d`, given that it was in `current` (see `Surface::medium_after` for
+    /// `mismatches`).
     #[inline]
-    pub fn medium_after(&self, hit: &SurfaceHit, d: Vec3, current: Option<u32>) -> Option<u32> {
-        self.surfaces[hit.mesh as usize].medium_after(d.dot(hit.ng), current)
+    pub fn medium_after(
+        &self,
+        hit: &SurfaceHit,
+        d: Vec3,
+        current: Option<u32>,
+        mismatches: &mut u64,
+    ) -> Option<u32> {
+        self.surfaces[hit.mesh as usize].medium_after(d.dot(hit.ng), current, mismatches)
     }
 
     /// [`Scene::medium_after`] for a crossing of triangle `prim` known only
     /// by its index (the same surface and geometric normal).
     #[inline]
-    pub fn medium_after_prim(&self, prim: u32, d: Vec3, current: Option<u32>) -> Option<u32> {
-        self.surfaces[self.geometry.mesh_of(prim) as usize]
-            .medium_after(d.dot(self.geometry.normal(prim)), current)
+    pub fn medium_after_prim(
+        &self,
+        prim: u32,
+        d: Vec3,
+        current: Option<u32>,
+        mismatches: &mut u64,
+    ) -> Option<u32> {
+        self.surfaces[self.geometry.mesh_of(prim) as usize].medium_after(
+            d.dot(self.geometry.normal(prim)),
+            current,
+            mismatches,
+        )
     }
 
     /// True if triangle `prim` stops light (any material but `null`).

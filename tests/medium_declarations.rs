@@ -1,0 +1,213 @@
+//! Contradictory medium declarations (found by hostile testing,
+//! 2026-12-22). A medium interface declares the medium on each side; a ray
+//! that reaches one while in another medium means the scene contradicts
+//! itself, and its image is wrong where such rays go. Two media boxes
+//! sharing a face (the scene format gives an interface one `exterior`, so
+//! the shared face cannot say "a on one side, b on the other"), a nested
+//! box without its `exterior`, and an orthographic camera whose image plane
+//! straddles a boundary all rendered silently wrong (the first by up to
+//! 7x, depending on the meshes' order). The crossings are now counted
+//! (`Counters::medium_mismatches`, a warning in the summary) and the
+//! orthographic case is refused at load.
+
+mod common;
+
+use std::path::Path;
+
+use voltrace::scene::{Overrides, build};
+
+/// Two boxes of absorbing media in front of a lamp; `boxes` is the meshes.
+fn two_media(boxes: &str) -> String {
+    format!(
+        r#"
+[render]
+width = 4
+height = 4
+spp = 1024
+max_depth = 0
+[camera]
+type = "orthographic"
+from = [-5.0, 0.0, 0.0]
+at = [0.0, 0.0, 0.0]
+width = 0.5
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+[media.a]
+type = "homogeneous"
+sigma_a = 0.5
+[media.b]
+type = "homogeneous"
+sigma_a = 2.0
+{boxes}
+[[meshes]]
+shape = {{ type = "quad", corner = [3.0, -20.0, -20.0], u = [0.0, 0.0, 40.0], v = [0.0, 40.0, 0.0] }}
+material = "lamp"
+"#
+    )
+}
+
+const BOX_A: &str = r#"
+[[meshes]]
+shape = { type = "box", min = [0.0, -10.0, -10.0], max = [1.0, 10.0, 10.0] }
+material = "null"
+interior = "a"
+"#;
+
+const BOX_B_TOUCHING: &str = r#"
+[[meshes]]
+shape = { type = "box", min = [1.0, -10.0, -10.0], max = [2.0, 10.0, 10.0] }
+material = "null"
+interior = "b"
+"#;
+
+const BOX_B_APART: &str = r#"
+[[meshes]]
+shape = { type = "box", min = [1.5, -10.0, -10.0], max = [2.5, 10.0, 10.0] }
+material = "null"
+interior = "b"
+"#;
+
+/// Whether the image mean of channel 0 is within 4 standard errors (from
+/// the pixels' variance layers) of `want`.
+fn mean_within(out: &voltrace::render::RenderOutput, want: f64) -> bool {
+    let img = &out.image;
+    let n = img.mean.len() as f64;
+    let mean = img.mean.iter().map(|p| p[0] as f64).sum::<f64>() / n;
+    let se = (img.variance.iter().map(|v| v[0] as f64).sum::<f64>() / (n * n)).sqrt();
+    eprintln!("{mean} +- {se} against {want}");
+    se > 0.0 && (mean - want).abs() <= 4.0 * se
+}
+
+fn assert_mean(out: &voltrace::render::RenderOutput, want: f64) {
+    assert!(mean_within(out, want));
+}
+
+fn mismatches(text: &str) -> u64 {
+    common::render_str(text, &Overrides::default())
+        .1
+        .counters
+        .medium_mismatches
+}
+
+#[test]
+fn media_boxes_sharing_a_face_are_reported_in_either_order() {
+    for boxes in [
+        format!("{BOX_A}{BOX_B_TOUCHING}"),
+        format!("{BOX_B_TOUCHING}{BOX_A}"),
+    ] {
+        assert!(mismatches(&two_media(&boxes)) > 0, "{boxes}");
+    }
+    // The harness rejects the wrong image: with A first, B was crossed as
+    // vacuum (exp(-0.5) instead of exp(-2.5)).
+    let (_, wrong) = common::render_str(
+        &two_media(&format!("{BOX_A}{BOX_B_TOUCHING}")),
+        &Overrides::default(),
+    );
+    assert!(!mean_within(&wrong, (-2.5f64).exp()));
+    // Apart, the same media are consistent: no crossing contradicts them,
+    // and the transmittance is exact, exp(-0.5 - 2).
+    let (_, out) = common::render_str(
+        &two_media(&format!("{BOX_A}{BOX_B_APART}")),
+        &Overrides::default(),
+    );
+    assert_eq!(out.counters.medium_mismatches, 0);
+    assert_mean(&out, (-2.5f64).exp());
+}
+
+#[test]
+fn a_nested_box_without_its_exterior_is_reported() {
+    let nested = |exterior: &str| {
+        two_media(&format!(
+            r#"
+[[meshes]]
+shape = {{ type = "box", min = [0.0, -10.0, -10.0], max = [3.0, 10.0, 10.0] }}
+material = "null"
+interior = "a"
+[[meshes]]
+shape = {{ type = "box", min = [1.0, -5.0, -5.0], max = [2.0, 5.0, 5.0] }}
+material = "null"
+interior = "b"
+{exterior}
+"#
+        ))
+        .replace("corner = [3.0,", "corner = [4.0,")
+    };
+    assert!(mismatches(&nested("")) > 0);
+    let (_, out) = common::render_str(&nested("exterior = \"a\""), &Overrides::default());
+    assert_eq!(out.counters.medium_mismatches, 0);
+    // a over 2 units, b over 1: exp(-0.5 * 2 - 2).
+    assert_mean(&out, (-3.0f64).exp());
+}
+
+#[test]
+fn an_orthographic_camera_plane_across_a_boundary_is_refused() {
+    let text = r#"
+[render]
+width = 8
+height = 1
+spp = 4
+max_depth = 0
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, 0.5]
+at = [0.0, 0.0, 0.0]
+width = 0.5
+medium = "a"
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+[media.a]
+type = "homogeneous"
+sigma_a = 0.5
+[[meshes]]
+shape = { type = "box", min = [-0.1, -10.0, -3.0], max = [10.0, 10.0, 1.0] }
+material = "null"
+interior = "a"
+[[meshes]]
+shape = { type = "quad", corner = [-20.0, -20.0, -4.0], u = [40.0, 0.0, 0.0], v = [0.0, 40.0, 0.0] }
+material = "lamp"
+"#;
+    let err = build::from_str(
+        text,
+        Path::new("."),
+        Path::new("o.toml"),
+        &Overrides::default(),
+    )
+    .expect_err("the plane's left end is outside the box")
+    .to_string();
+    assert!(
+        err.contains("camera.medium") && err.contains("straddles"),
+        "{err}"
+    );
+    // Narrow enough to lie inside the box: accepted.
+    let inside = text.replace("width = 0.5", "width = 0.1");
+    build::from_str(
+        &inside,
+        Path::new("."),
+        Path::new("o.toml"),
+        &Overrides::default(),
+    )
+    .expect("the plane lies inside the box");
+}
+
+#[test]
+fn the_shipped_scenes_declare_their_media_consistently() {
+    let ov = Overrides {
+        resolution: Some((24, 18)),
+        spp: Some(2),
+        ..Overrides::default()
+    };
+    let mut checked = 0;
+    for entry in std::fs::read_dir(common::scenes_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let scene = build::load(&path, &ov).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        let out = common::render(&scene);
+        assert_eq!(out.counters.medium_mismatches, 0, "{}", path.display());
+        checked += 1;
+    }
+    assert!(checked >= 10, "{checked} scenes");
+}
