@@ -517,6 +517,15 @@ impl StudyDesc {
             }
             ReferenceDesc::Render { spp, .. } => {
                 use crate::scene::limits;
+                if *spp == 1 {
+                    return Err(KeyError::new(
+                        "reference.spp",
+                        spp,
+                        "must be >= 2: a rendered reference needs two samples per pixel for \
+                         its own variance, which the error metrics subtract (with one, its noise \
+                         would be reported as bias)",
+                    ));
+                }
                 limits::count(
                     "reference.spp",
                     *spp as i64,
@@ -702,6 +711,14 @@ transmittance = "ratio"
         assert!(e.starts_with("reference.step = -1"), "{e}");
         let e = parse(&format!("{MIN}[images]\nbudget = 2\n")).unwrap_err();
         assert!(e.starts_with("images.budget = 2"), "{e}");
+        // One sample per pixel leaves the reference without a variance.
+        let one = MIN.replace(
+            "type = \"raymarch\"\nstep = 0.01",
+            "type = \"render\"\nspp = 1",
+        );
+        let e = parse(&one).unwrap_err();
+        assert!(e.starts_with("reference.spp = 1: must be >= 2"), "{e}");
+        assert!(parse(&one.replace("spp = 1", "spp = 2")).is_ok());
     }
 
     #[test]

@@ -192,7 +192,9 @@ pub struct RepeatStats {
     pub repeats: usize,
     /// Mean over pixels and channels of the bias estimate `xbar - r`.
     pub mean_bias: f64,
-    /// Squared-bias estimate `mean((xbar - r)^2 - s^2 / R)`; `NaN` if `R < 2`.
+    /// Squared-bias estimate `mean((xbar - r)^2 - s^2 / R - v_r)`, `v_r` the
+    /// reference's own variance of the mean (its variance layer; 0 for an
+    /// analytic or plain-RGB reference); `NaN` if `R < 2`.
     pub bias2: f64,
     /// Mean over pixels and channels of the across-repeat variance `s^2` of
     /// one render; `NaN` if `R < 2`.
@@ -221,7 +223,10 @@ pub fn repeat_stats(repeats: &[&Image], reference: &Image) -> Result<RepeatStats
             };
             let b = mean - rc as f64;
             bias += b;
-            bias2 += b * b - s2 / r;
+            // E[(xbar - r)^2] = bias^2 + s^2 / R + v_r: the reference's
+            // noise is not bias (it was left in: a study against a 256-spp
+            // reference reported its v_r, 5.7e-5, as 99% of a "bias^2").
+            bias2 += b * b - s2 / r - reference.variance[i][c] as f64;
             var += s2;
         }
     }
@@ -402,6 +407,11 @@ mod tests {
         // mean 2, s^2 = 2, bias^2 = 4 - 2/2 = 3.
         assert_eq!((s.mean_bias, s.variance, s.bias2), (2.0, 2.0, 3.0));
         assert!(repeat_stats(&[&a], &r).unwrap().variance.is_nan());
+        // A noisy reference (variance of its mean 0.5) at the same mean:
+        // its noise is not bias, 3 - 0.5.
+        let mut noisy = r.clone();
+        noisy.variance[0] = [0.5; 3];
+        assert_eq!(repeat_stats(&[&a, &b], &noisy).unwrap().bias2, 2.5);
     }
 
     #[test]
