@@ -67,15 +67,10 @@ irradiance = 1.0
     )
 }
 
-/// Mean over the image's pixels and channel 0, and its standard error from
-/// the pixels' own variance layers.
+/// Mean over the image's pixels of channel 0 and its standard error.
 fn image_mean(text: &str) -> (f64, f64) {
     let (_, out) = common::render_str(text, &Overrides::default());
-    let img = &out.image;
-    let n = img.mean.len() as f64;
-    let mean = img.mean.iter().map(|p| p[0] as f64).sum::<f64>() / n;
-    let var = img.variance.iter().map(|v| v[0] as f64).sum::<f64>() / (n * n);
-    (mean, var.sqrt())
+    common::image_mean_and_se(&out.image, 0)
 }
 
 #[test]

@@ -71,10 +71,7 @@ interior = "b"
 /// Whether the image mean of channel 0 is within 4 standard errors (from
 /// the pixels' variance layers) of `want`.
 fn mean_within(out: &voltrace::render::RenderOutput, want: f64) -> bool {
-    let img = &out.image;
-    let n = img.mean.len() as f64;
-    let mean = img.mean.iter().map(|p| p[0] as f64).sum::<f64>() / n;
-    let se = (img.variance.iter().map(|v| v[0] as f64).sum::<f64>() / (n * n)).sqrt();
+    let (mean, se) = common::image_mean_and_se(&out.image, 0);
     eprintln!("{mean} +- {se} against {want}");
     se > 0.0 && (mean - want).abs() <= 4.0 * se
 }

@@ -36,6 +36,15 @@ pub fn render_str(text: &str, ov: &Overrides) -> (Scene, RenderOutput) {
     (scene, out)
 }
 
+/// The mean over an image's pixels of channel `c` and its standard error,
+/// from the pixels' variance layers (independent pixels).
+pub fn image_mean_and_se(img: &voltrace::film::Image, c: usize) -> (f64, f64) {
+    let n = img.mean.len() as f64;
+    let mean = img.mean.iter().map(|p| p[c] as f64).sum::<f64>() / n;
+    let var = img.variance.iter().map(|v| v[c] as f64).sum::<f64>() / (n * n);
+    (mean, var.sqrt())
+}
+
 /// Writes (once per test binary) a 16^3 trilinear grid whose density varies
 /// smoothly between about 0.3 and 1.7, with no empty regions, and returns its
 /// path. Used where every camera ray through the medium must see it (a
