@@ -389,3 +389,38 @@ fn a_breakdown_pass_writes_shares_by_depth() {
         "{report}"
     );
 }
+
+/// A reference EXR of the wrong size is reported on `reference.file` (it
+/// was reported on the first configuration, whose metrics failed).
+#[test]
+fn a_reference_file_of_the_wrong_size_names_reference_file() {
+    let text = STUDY.replace(
+        "type = \"raymarch\"\nstep = 0.005",
+        "type = \"exr\"\nfile = \"ref.exr\"",
+    );
+    let f = setup("badref", &text);
+    let small = voltrace::film::Image::new(2, 2);
+    voltrace::output::write_exr(
+        &f.parent().unwrap().join("ref.exr"),
+        &small,
+        &voltrace::output::RenderMetadata::default(),
+    )
+    .unwrap();
+    let result = run(
+        &f,
+        &RunOptions {
+            out: Some(f.parent().unwrap().join("out")),
+            threads: Some(1),
+            quiet: true,
+            ..RunOptions::default()
+        },
+    );
+    let Err(e) = result else {
+        panic!("a 2x2 reference for a larger study must be refused");
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains("tiny.toml") && e.contains("reference.file") && e.contains("2x2"),
+        "{e}"
+    );
+}

@@ -12,7 +12,7 @@ use std::path::Path;
 pub const COMPARE_EPSILON: f64 = 1e-2;
 
 /// The printed report of [`Metrics`] between `test` and `reference`.
-pub fn format_metrics(m: &Metrics, test: &Image, eps: f64) -> String {
+pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) -> String {
     let spp = test.samples.iter().map(|&s| s as f64).sum::<f64>() / test.len().max(1) as f64;
     format!(
         "pixels          {} x {} ({:.1} finite samples per pixel in the test image)\n\
@@ -22,7 +22,7 @@ pub fn format_metrics(m: &Metrics, test: &Image, eps: f64) -> String {
          MAE             {:.6e}\n\
          mean error      {:+.6e}   (test - reference)\n\
          max |error|     {:.6e}\n\
-         bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; uses both variance layers){}",
+         bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; {}){}",
         test.width,
         test.height,
         spp,
@@ -35,6 +35,11 @@ pub fn format_metrics(m: &Metrics, test: &Image, eps: f64) -> String {
         m.bias2,
         m.bias2_se,
         m.bias_z(),
+        if reference.variance.iter().flatten().any(|&v| v > 0.0) {
+            "uses both variance layers"
+        } else {
+            "uses the test image's variance layer: the reference has none"
+        },
         correlated_hint(m),
     )
 }
@@ -100,11 +105,28 @@ pub fn write_error_image(path: &Path, test: &Image, reference: &Image, eps: f64)
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     let (t, _) = output::read_exr(test)?;
     let (r, _) = output::read_exr(reference)?;
+    // Metrics over a NaN or infinite pixel are NaN: name the pixel instead.
+    for (path, img) in [(test, &t), (reference, &r)] {
+        if let Some(i) = img
+            .mean
+            .iter()
+            .position(|p| !p.iter().all(|v| v.is_finite()))
+        {
+            let (x, y) = (i as u32 % img.width, i as u32 / img.width);
+            return Err(Error::File {
+                file: path.to_path_buf(),
+                message: format!(
+                    "pixel ({x}, {y}) is {:?}: the metrics need finite pixels",
+                    img.mean[i]
+                ),
+            });
+        }
+    }
     let m = metrics::metrics(&t, &r, COMPARE_EPSILON).map_err(|message| Error::File {
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
     })?;
-    println!("{}", format_metrics(&m, &t, COMPARE_EPSILON));
+    println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
     if let Some(p) = error_image {
         write_error_image(p, &t, &r, COMPARE_EPSILON)?;
         println!("wrote {}", p.display());
@@ -137,6 +159,20 @@ mod tests {
         let e = compare(&pa, &small, None).unwrap_err().to_string();
         assert!(e.contains("4x4") && e.contains("2x2"), "{e}");
         let m = metrics::metrics(&a, &b, COMPARE_EPSILON).unwrap();
-        assert!(format_metrics(&m, &a, COMPARE_EPSILON).contains("MSE"));
+        let text = format_metrics(&m, &a, &b, COMPARE_EPSILON);
+        assert!(
+            text.contains("MSE") && text.contains("the reference has none"),
+            "{text}"
+        );
+        // A NaN pixel is named, not turned into NaN metrics.
+        let mut bad = a.clone();
+        bad.mean[5] = [f32::NAN, 0.0, 0.0];
+        let pbad = dir.join("cmp-nan.exr");
+        output::write_exr(&pbad, &bad, &meta).unwrap();
+        let e = compare(&pbad, &pb, None).unwrap_err().to_string();
+        assert!(
+            e.contains("cmp-nan.exr") && e.contains("pixel (1, 1)"),
+            "{e}"
+        );
     }
 }

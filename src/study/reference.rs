@@ -94,6 +94,25 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
         file: study.file.clone(),
         message: format!("reference.file = \"{file}\": cannot read the reference image: {e}"),
     })?;
+    // The renders' size: the study's resolution, else the scene's.
+    let size = match study.desc.render.resolution {
+        Some([w, h]) => Some((w as i64, h as i64)),
+        None => crate::scene::build::parse(&study.scene_text, &study.scene_file)
+            .ok()
+            .map(|d| (d.render.width, d.render.height)),
+    };
+    if let Some((w, h)) = size
+        && (w, h) != (image.width as i64, image.height as i64)
+    {
+        return Err(Error::File {
+            file: study.file.clone(),
+            message: format!(
+                "reference.file = \"{file}\": the reference image is {}x{} but the study renders \
+                 {w}x{h}",
+                image.width, image.height
+            ),
+        });
+    }
     Ok(Some(Reference {
         image,
         description: describe(study, 0),
