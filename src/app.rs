@@ -231,6 +231,11 @@ fn stem(opts: &RenderOptions) -> String {
 
 /// Checks the combination of flags before anything is loaded.
 fn check_flags(opts: &RenderOptions) -> Result<()> {
+    if opts.pixel.is_some() && (opts.out.is_some() || opts.crop.is_some()) {
+        return Err(usage(
+            "--pixel prints one pixel's estimate and writes no file: do not give --out or --crop",
+        ));
+    }
     if opts.resume.is_some()
         && (opts.samples.is_some() || opts.crop.is_some() || opts.shard.is_some())
     {

@@ -67,7 +67,8 @@ struct RenderArgs {
     /// roulette alone ends paths). Overrides render.max_depth.
     #[arg(long, allow_negative_numbers = true, value_parser = parse_depth)]
     max_depth: Option<Depth>,
-    /// Render only pixel X,Y and print its estimate (mean, standard error).
+    /// Render only pixel X,Y and print its estimate (mean, standard error);
+    /// writes no file, so --out and --crop do not apply.
     #[arg(long, value_parser = parse_pixel)]
     pixel: Option<(u32, u32)>,
     /// No progress and no summary.

@@ -1743,6 +1743,7 @@ fn bad_flags_are_reported_as_flags() {
         (&["--step=-1"], &["--step -1", "> 0"]),
         (&["--step", "nan"], &["--step NaN", "finite"]),
         (&["--step", "1e300"], &["--step 1e300", "f32's range"]),
+        (&["--pixel", "1,1"], &["--pixel", "writes no file", "--out"]),
         (
             &["--step", "1e-12", "--integrator", "raymarch"],
             &["--step 0.000000000001", "too small"],
