@@ -264,6 +264,13 @@ impl Heterogeneous {
         self.k_t_max
     }
 
+    /// An upper bound on the extinction anywhere in the medium (1/scene
+    /// units): [`Self::k_t_max`] times the majorant grid's largest cell;
+    /// infinite if the product overflows `f32`.
+    pub fn sigma_t_peak(&self) -> f32 {
+        self.k_t_max * self.majorant.global_max()
+    }
+
     /// Whether extinction differs per channel.
     #[inline]
     pub fn is_chromatic(&self) -> bool {

@@ -176,32 +176,34 @@ const OFFSET_BIAS_WARNING: f32 = 1e-3;
 /// medium's interface meshes and every non-interface mesh), not refused.
 fn dense_media_at_coarse_surfaces(scene: &Scene, out: &mut Vec<KeyError>) {
     let g = &scene.geometry;
-    // The largest origin offset over a mesh's triangles: 3 ulps of the
+    // Per mesh, the largest origin offset over its triangles: 3 ulps of the
     // triangle's coordinates along its normal (2^-24 relative each).
-    let offset_of_mesh = |m: u32| -> f32 {
-        g.mesh_prims(m)
-            .map(|p| {
-                let [a, b, c] = g.triangle(p);
-                let far = a.abs().max(b.abs()).max(c.abs());
-                3.0 * f32::EPSILON * 0.5 * g.normal(p).abs().dot(far)
-            })
-            .fold(0.0, f32::max)
-    };
+    let offsets: Vec<f32> = (0..g.mesh_count())
+        .map(|m| {
+            g.mesh_prims(m)
+                .map(|p| {
+                    let [a, b, c] = g.triangle(p);
+                    let far = a.abs().max(b.abs()).max(c.abs());
+                    3.0 * f32::EPSILON * 0.5 * g.normal(p).abs().dot(far)
+                })
+                .fold(0.0, f32::max)
+        })
+        .collect();
     for (mi, medium) in scene.media.iter().enumerate() {
         let sigma = match medium {
             crate::medium::Medium::Homogeneous(h) => h.sigma_t().max_element(),
-            crate::medium::Medium::Heterogeneous(h) => h.k_t_max() * h.majorant().global_max(),
+            crate::medium::Medium::Heterogeneous(h) => h.sigma_t_peak(),
         };
         if sigma.is_nan() || sigma <= 0.0 {
             continue;
         }
         let mi = mi as u32;
-        let delta = (0..g.mesh_count())
-            .filter(|&m| {
-                let s = &scene.surfaces[m as usize];
-                !s.is_interface || s.interior == Some(mi) || s.exterior == Some(mi)
-            })
-            .map(offset_of_mesh)
+        let delta = scene
+            .surfaces
+            .iter()
+            .zip(&offsets)
+            .filter(|(s, _)| !s.is_interface || s.interior == Some(mi) || s.exterior == Some(mi))
+            .map(|(_, &o)| o)
             .fold(0.0, f32::max)
             .max(2f32.powi(-100));
         let skipped = sigma * delta;

@@ -563,8 +563,7 @@ impl HeterogeneousDesc {
         // Each factor may be a valid f32 while their product is not: an
         // infinite extinction makes every tracking step zero (the medium
         // turns into vacuum or the walk never ends).
-        let peak = medium.k_t_max() * medium.majorant().global_max();
-        if !medium.k_t().is_finite() || !peak.is_finite() {
+        if !medium.k_t().is_finite() || !medium.sigma_t_peak().is_finite() {
             return Err(KeyError::new(
                 k("density_scale"),
                 density_scale,
