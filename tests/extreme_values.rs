@@ -11,8 +11,13 @@
 //!   reference.
 //! - A medium whose mean free path is near the `f32` spacing of the
 //!   coordinates of the surfaces it touches: ray origins moved off those
-//!   surfaces skip a sliver of it (a slab with its face at y = 1000 and
-//!   `sigma_t` = 1000 rendered 19% dark, silently); it is now warned about.
+//!   surfaces skipped a sliver of it (a slab with its face at y = 1000 and
+//!   `sigma_t` = 1000 rendered 19% dark; a floor under a dense layer there
+//!   14% bright, in the ray marcher too). Medium segments are now measured
+//!   from the surface point to the exact end (`SurfaceStart`), which keeps
+//!   rays leaving through a perpendicular face exact; what is left,
+//!   collisions next to the face placed on the `f32` grid, is second order
+//!   and warned about.
 //! - A directional light written as a huge vector, a camera far out, a ramp
 //!   whose ends are closer than `f32` squares resolve: `f32` normalisations
 //!   and squared lengths overflowed or underflowed (a light that added
@@ -258,23 +263,174 @@ intensity = 1.0
     );
 }
 
+/// The Seeliger slab with its face at y = 1000 (`[-500, 500] x [0, 1000] x
+/// [-500, 500]`) and the camera moved with it; `medium` as for [`slab`].
+/// The f32 spacing there is 6.1e-5, and rays entering the slab start about
+/// 3 ulps (1.8e-4) inside its face.
+fn slab_at_1000(medium: &str) -> String {
+    slab(medium)
+        .replace("max = [500.0, 0.0, 500.0]", "max = [500.0, 1000.0, 500.0]")
+        .replace(
+            "min = [-500.0, -1000.0, -500.0]",
+            "min = [-500.0, 0.0, -500.0]",
+        )
+        .replace(
+            "from = [0.0, 4.330127, 2.5]",
+            "from = [0.0, 1004.330127, 2.5]",
+        )
+        .replace("at = [0.0, 0.0, 0.0]", "at = [0.0, 1000.0, 0.0]")
+}
+
+#[test]
+fn a_slab_one_mean_free_path_per_1000_f32_ulps_deep_obeys_seeliger() {
+    // sigma_t = 1000 at the face y = 1000: the ray's origin 1.8e-4 inside
+    // the face skipped 0.18 mean free paths per crossing (the image read
+    // 6.78e-3 against 8.44e-3). The medium segment now starts at the face;
+    // what is left (-0.45% +- 0.11% on 262144 paths, docs/MEDIA.md) is
+    // below this test's resolution (4 standard errors, 1.8%).
+    let truth = seeliger();
+    let het = "type = \"heterogeneous\"\ndensity = { type = \"constant\", value = 1.0 }\n\
+         density_scale = 1000.0\nbounds = { min = [-500.0, 0.0, -500.0], max = [500.0, 1000.0, 500.0] }\n\
+         sigma_t = 1.0";
+    for (medium, render) in [
+        ("type = \"homogeneous\"\nsigma_t = 1000.0", ""),
+        (
+            "type = \"homogeneous\"\nsigma_t = 1000.0",
+            "distance_sampling = \"mis\"\nnee_mis = \"null-scattering\"\n",
+        ),
+        (het, ""),
+        (het, "nee_mis = \"null-scattering\"\n"),
+    ] {
+        let text = slab_at_1000(medium).replace("[render]\n", &format!("[render]\n{render}"));
+        let (mean, se) = image_mean(&text);
+        assert!(se > 0.0 && se < 0.02 * truth, "{medium} {render}: se {se}");
+        assert!(
+            (mean - truth).abs() <= 4.0 * se,
+            "{medium} {render}: {mean} +- {se} against Seeliger's {truth}"
+        );
+    }
+}
+
+#[test]
+fn rays_entering_a_face_and_leaving_through_a_perpendicular_one_see_the_exact_depth() {
+    // The top edge of an absorbing box at x = 500, y = 1000, seen along
+    // (1, -1, 0) / sqrt 2 by an orthographic camera whose 1e-3 wide image
+    // strip enters the top face at x = 500 - 1e-3 +- 7.1e-4 and leaves
+    // through the side x = 500: the depth is sqrt(2) (500 - x) = sqrt(2) 1e-3
+    // + 2 u for the image coordinate u, so the pixel's mean transmittance is
+    // exp(-sigma sqrt(2) 1e-3) sinh(sigma w) / (sigma w). A segment measured
+    // from the origin moved 1.8e-4 below the top face is exact here, one
+    // extended back to the top face by delta / cos is 7.5% dark: the end's
+    // orientation decides (`SurfaceStart::length_to`).
+    let sigma = 300.0f64;
+    let w = 1e-3f64;
+    let text = format!(
+        r#"
+[render]
+width = 1
+height = 1
+spp = 65536
+max_depth = 0
+[camera]
+type = "orthographic"
+from = [499.499, 1000.5, 0.0]
+at = [499.999, 1000.0, 0.0]
+up = [0.0, 0.0, 1.0]
+width = {w}
+[media.slab]
+type = "homogeneous"
+sigma_a = {sigma}
+sigma_s = 0.0
+[[meshes]]
+shape = {{ type = "box", min = [-500.0, 0.0, -500.0], max = [500.0, 1000.0, 500.0] }}
+material = "null"
+interior = "slab"
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#
+    );
+    let truth = (-sigma * 2f64.sqrt() * 1e-3).exp() * (sigma * w).sinh() / (sigma * w);
+    let (mean, se) = image_mean(&text);
+    assert!(se > 0.0 && se < 0.01 * truth, "se {se}");
+    assert!(
+        (mean - truth).abs() <= 4.0 * se,
+        "{mean} +- {se} against {truth}"
+    );
+}
+
+/// A diffuse floor at y = 1000 under an absorbing layer `h` thick, seen by an
+/// orthographic camera and lit by a directional light, both at 30 degrees
+/// from the vertical: `L = (rho / pi) E cos30 exp(-sigma_a h (2 / cos30))`
+/// exactly (no scattering in the layer, one bounce). The floor's shadow rays
+/// leave the surface inside the layer.
+fn floor_under_an_absorbing_layer(sigma_a: f32, integrator: &str) -> String {
+    format!(
+        r#"
+[render]
+width = 4
+height = 4
+spp = 4
+max_depth = 1
+integrator = "{integrator}"
+[camera]
+type = "orthographic"
+from = [0.0, 1004.330127, 2.5]
+at = [0.0, 1000.0, 0.0]
+width = 1.0
+[media.layer]
+type = "homogeneous"
+sigma_a = {sigma_a}
+sigma_s = 0.0
+[materials.floor]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = {{ type = "quad", corner = [-500.0, 1000.0, -500.0], u = [0.0, 0.0, 1000.0], v = [1000.0, 0.0, 0.0] }}
+material = "floor"
+[[meshes]]
+shape = {{ type = "box", min = [-500.0, 999.0, -500.0], max = [500.0, 1000.002, 500.0] }}
+material = "null"
+interior = "layer"
+[[lights]]
+type = "directional"
+direction = [0.5, -0.8660254037844386, 0.0]
+irradiance = 1.0
+"#
+    )
+}
+
+#[test]
+fn shadow_rays_leaving_a_floor_in_a_dense_layer_far_from_the_origin_see_all_of_it() {
+    let sigma_a = 300.0f32;
+    let h = (1000.002f32 - 1000.0f32) as f64;
+    let cos = 3f64.sqrt() / 2.0;
+    let truth = 0.5 / std::f64::consts::PI * cos * (-(sigma_a as f64) * h * 2.0 / cos).exp();
+    // The ray marcher: deterministic, and exact here (constant
+    // coefficients), to f32 roundings.
+    let (_, out) = common::render_str(
+        &floor_under_an_absorbing_layer(sigma_a, "raymarch"),
+        &Overrides::default(),
+    );
+    for p in &out.image.mean {
+        let rel = (p[0] as f64 - truth).abs() / truth;
+        assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
+    }
+    // The path tracer: the camera ray's absorption is sampled (analog free
+    // flights), the shadow ray's is the closed form.
+    let (mean, se) = image_mean(
+        &floor_under_an_absorbing_layer(sigma_a, "volpath").replace("spp = 4\n", "spp = 4096\n"),
+    );
+    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
+    assert!(
+        (mean - truth).abs() <= 4.0 * se,
+        "volpath: {mean} +- {se} against {truth}"
+    );
+}
+
 #[test]
 fn a_medium_dense_at_the_scale_of_its_surfaces_f32_spacing_is_warned_about() {
-    // The slab with its face at y = 1000: f32 spacing 6.1e-5 there, origins
-    // moved 3 ulps (1.8e-4) off it; sigma_t = 1000 skips 0.18 mean free paths.
-    let at_1000 = |sigma: &str| {
-        slab(&format!("type = \"homogeneous\"\nsigma_t = {sigma}"))
-            .replace("max = [500.0, 0.0, 500.0]", "max = [500.0, 1000.0, 500.0]")
-            .replace(
-                "min = [-500.0, -1000.0, -500.0]",
-                "min = [-500.0, 0.0, -500.0]",
-            )
-            .replace(
-                "from = [0.0, 4.330127, 2.5]",
-                "from = [0.0, 1004.330127, 2.5]",
-            )
-            .replace("at = [0.0, 0.0, 0.0]", "at = [0.0, 1000.0, 0.0]")
-    };
+    let at_1000 = |sigma: &str| slab_at_1000(&format!("type = \"homogeneous\"\nsigma_t = {sigma}"));
     let warnings = |text: &str| {
         common::scene_from_str(text, &Overrides::default())
             .warnings
@@ -290,6 +446,13 @@ fn a_medium_dense_at_the_scale_of_its_surfaces_f32_spacing_is_warned_about() {
         "{dense:?}"
     );
     assert!(warnings(&at_1000("1.0")).is_empty());
+    // sigma_t delta = 0.018: an expected bias of 5e-5, not warned about.
+    assert!(warnings(&at_1000("100.0")).is_empty());
+    // Which media measure their segments from the surface point: those
+    // whose sigma_t delta exceeds 1e-6 (here 1.8e-4 x sigma_t).
+    let starts = |text: &str| common::scene_from_str(text, &Overrides::default()).surface_starts;
+    assert_eq!(starts(&at_1000("1.0")), [true]);
+    assert_eq!(starts(&at_1000("0.001")), [false]);
     // The same density with the slab's faces near the origin's scale is fine.
     let near = slab("type = \"homogeneous\"\nsigma_t = 1000.0")
         .replace("500.0", "0.5")

@@ -19,7 +19,9 @@
 //!   error ([`SurfaceHit::p_error`], about half an f32 ulp);
 //! - rays leaving a surface start at [`SurfaceHit::spawn_origin`], the hit
 //!   point moved off the surface by more than that bound, so the surface is
-//!   behind them;
+//!   behind them; rays into a medium also carry the surface point
+//!   ([`Geometry::spawn_in`], [`SurfaceStart`]), so their medium segments
+//!   are measured from the surface itself;
 //! - shadow rays toward a point on an area light stop at
 //!   [`Geometry::t_short_of`] its triangle, where the triangle test itself
 //!   would find the light's plane, instead of at a shortened distance.
@@ -339,10 +341,154 @@ impl Geometry {
     }
 }
 
+/// Where a ray leaving a surface into a medium starts: its origin `o`
+/// ([`SurfaceHit::spawn_origin`], a few ulps off the surface) and the
+/// [`SurfaceStart`] it leaves from, from which its medium segments are
+/// measured (`integrator::segment::MediumSegment`). Origins not on a surface
+/// (a camera, a collision in a medium) have none ([`RayStart::from`] a point).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayStart {
+    /// The ray's origin.
+    pub o: Vec3,
+    /// The surface point the ray leaves, if it leaves one into a medium.
+    pub surface: Option<SurfaceStart>,
+}
+
+impl From<Vec3> for RayStart {
+    /// A start off every surface.
+    #[inline]
+    fn from(o: Vec3) -> Self {
+        Self { o, surface: None }
+    }
+}
+
+/// The surface point a ray into a medium leaves from ([`Geometry::spawn_in`]).
+///
+/// **Why.** The ray's origin is off the surface by about an `f32` ulp of
+/// the point's coordinates, `delta` (1.8e-4 for a face at y = 1000). A
+/// medium segment from the origin to the next surface is not the segment
+/// from the surface point: on a slab (the next face parallel) it is
+/// `delta / |cos|` short, so a medium of `sigma_t` 1000 there lost 0.18 mean
+/// free paths per crossing (a Seeliger slab rendered 19% dark); where the
+/// next face is perpendicular it is exact. Medium segments therefore start
+/// at the surface point `p` and end at the exact distance from `p` to the
+/// plane the traced ray ends on ([`SurfaceStart::length_to`]), whatever its
+/// orientation: the optical depth is first-order exact, to the rounding of
+/// `p` itself (zero-mean).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceStart {
+    /// The hit point on the surface ([`SurfaceHit::p`]).
+    pub p: Vec3,
+    /// The triangle it lies on.
+    pub prim: u32,
+    /// The cosine between the ray and the triangle's unit geometric normal
+    /// flipped toward the ray's side (`> 0`).
+    pub cos: f32,
+    /// The ray origin's height over `p` along that normal, `n . (o - p)`:
+    /// the spawn offset (scene units, `> 0`).
+    pub depth: f32,
+}
+
+/// [`SurfaceStart::length_to`] corrects a distance by at most this many
+/// times the origin's offset from the surface point (bounded by the sum of
+/// its components' magnitudes): for end planes within about `asin(2^-10)` =
+/// 0.056 degrees of the ray, where the correction would be unbounded and the
+/// traced line need not end on the same triangle.
+pub const END_CORRECTION_MAX_RATIO: f32 = 1024.0;
+
+impl SurfaceStart {
+    /// The distance from `p` along unit `d` to a plane of unit normal
+    /// `n_end` that the ray from `o` (off `p` by the spawn offset) reaches at
+    /// `t_o`: `t_o + n_end . (o - p) / n_end . d`, the correction capped at
+    /// [`SurfaceStart::reach`]. `o - p` is exact in `f32` (the two points are
+    /// a few ulps apart) and a few ulps long, so the correction's `f32`
+    /// roundings are far below any coordinate's spacing. For the end point
+    /// of a point light, `n_end = d`.
+    #[inline]
+    pub fn length_to(&self, o: Vec3, d: Vec3, t_o: f32, n_end: Vec3) -> f32 {
+        let off = o - self.p;
+        let reach = self.reach(o);
+        let c = n_end.dot(off) / n_end.dot(d);
+        // NaN (a plane along the ray) fails the test: no correction.
+        let c = if c.abs() <= reach {
+            c
+        } else if c.is_nan() {
+            0.0
+        } else {
+            reach.copysign(c)
+        };
+        t_o + c
+    }
+
+    /// The largest correction [`SurfaceStart::length_to`] makes for a ray
+    /// from `o`: [`END_CORRECTION_MAX_RATIO`] times the sum of the
+    /// magnitudes of `o - p`'s components (at least its length).
+    #[inline]
+    pub fn reach(&self, o: Vec3) -> f32 {
+        END_CORRECTION_MAX_RATIO * (o - self.p).abs().element_sum()
+    }
+
+    /// Whether the point at distance `t` from `p` along the ray is certainly
+    /// on the ray's side of the surface without the exact test
+    /// ([`Geometry::onto_ray_side`]): its height `t cos` is at least twice
+    /// the origin's, which itself exceeds twice the rounding error bound of
+    /// `p` along the normal (so the point clears the plane by that bound
+    /// plus its own rounding).
+    #[inline]
+    pub fn clearly_ahead(&self, t: f32) -> bool {
+        t * self.cos >= 2.0 * self.depth
+    }
+}
+
+impl Geometry {
+    /// Where a ray leaving hit `h` along unit `dir` starts: at
+    /// [`SurfaceHit::spawn_origin`], and for a ray into a medium
+    /// (`in_medium`) with the [`SurfaceStart`] its medium segments are
+    /// measured from (a ray in vacuum has no use for it).
+    #[inline]
+    pub fn spawn_in(&self, h: &SurfaceHit, dir: Vec3, in_medium: bool) -> RayStart {
+        let o = h.spawn_origin(dir);
+        let surface = in_medium.then(|| {
+            let n = if h.ng.dot(dir) < 0.0 { -h.ng } else { h.ng };
+            SurfaceStart {
+                p: h.p,
+                prim: h.prim,
+                cos: n.dot(dir),
+                depth: n.dot(o - h.p),
+            }
+        });
+        RayStart { o, surface }
+    }
+
+    /// `q`, a point rounded to `f32` next to the surface of `s` (left along
+    /// unit `d`), if it lies strictly on the ray's side of the triangle's
+    /// plane (the plane in `f64` from the triangle's vertices: exact to `f64`
+    /// roundings, far below `f32` spacing); else `q` moved one `f32` step per
+    /// coordinate toward that side (along the signs of the normal), if that
+    /// lies on it; else `None`. The nearest representable point on the ray's
+    /// side, for a point that rounded onto the plane or past it.
+    pub fn onto_ray_side(&self, s: &SurfaceStart, d: Vec3, q: Vec3) -> Option<Vec3> {
+        let [a, b, c] = self.tris[s.prim as usize].map(|v| v.as_dvec3());
+        let mut n = (b - a).cross(c - a);
+        if n.dot(d.as_dvec3()) < 0.0 {
+            n = -n;
+        }
+        let ahead = |q: Vec3| n.dot(q.as_dvec3() - a) > 0.0;
+        if ahead(q) {
+            return Some(q);
+        }
+        let step = |x: f32, n: f64| if n == 0.0 { x } else { next_float(x, n as f32) };
+        let moved = Vec3::new(step(q.x, n.x), step(q.y, n.y), step(q.z, n.z));
+        ahead(moved).then_some(moved)
+    }
+}
+
 impl SurfaceHit {
     /// The origin of a new ray leaving this hit in direction `dir`: [`p`]
     /// moved off the surface to the side of `dir` by more than its error
     /// bound (see [`offset_ray_origin`]). Trace the new ray with `t_min = 0`.
+    /// A ray into a medium also carries the surface point
+    /// ([`Geometry::spawn_in`]).
     ///
     /// [`p`]: SurfaceHit::p
     #[inline]
@@ -555,6 +701,88 @@ mod tests {
         let (lo, hi) = g.bounds().unwrap();
         assert_eq!(lo, Vec3::new(0.0, -1.0, -1.0));
         assert!((hi - Vec3::new(4.0, 1.0, 1.0)).length() < 1e-6);
+    }
+
+    /// A 1000 x 1000 floor at y = 1000, facing up (f32 spacing 6.1e-5 there).
+    fn floor_at_1000() -> Mesh {
+        quad(
+            Vec3::new(-500.0, 1000.0, -500.0),
+            Vec3::new(0.0, 0.0, 1000.0),
+            Vec3::new(1000.0, 0.0, 0.0),
+        )
+    }
+
+    #[test]
+    fn segments_from_a_surface_start_reach_any_end_plane_exactly() {
+        // A floor at y = 1000 (f32 spacing 6.1e-5; origins 1.8e-4 off it)
+        // and a tilted quad far from the origin; rays entering at several
+        // angles, and end planes parallel, perpendicular and oblique.
+        let floor = floor_at_1000();
+        let tilted = quad(
+            Vec3::new(3000.0, -200.0, 700.0),
+            Vec3::new(0.0, 400.0, 300.0),
+            Vec3::new(500.0, 100.0, 0.0),
+        );
+        for mesh in [floor, tilted] {
+            let g = Geometry::new(std::slice::from_ref(&mesh)).unwrap();
+            let centre = mesh.positions.iter().copied().sum::<Vec3>() / 4.0;
+            let ng = g.normal(0);
+            let side = ng.any_orthonormal_vector();
+            for cos in [1.0f32, 0.5, 0.1] {
+                let sin = (1.0 - cos * cos).sqrt();
+                for d in [-ng * cos + side * sin, ng * cos + side * sin] {
+                    let d = d.normalize();
+                    let h = g
+                        .intersect(&Ray::new(centre - d * 10.0, d), 0.0, 100.0)
+                        .unwrap();
+                    let start = g.spawn_in(&h, d, true);
+                    assert_eq!(start.o, h.spawn_origin(d));
+                    let s = start.surface.unwrap();
+                    assert!(s.cos > 0.0 && s.depth > 0.0);
+                    let n = if ng.dot(d) < 0.0 { -ng } else { ng };
+                    let (p, o, dd) = (h.p.as_dvec3(), start.o.as_dvec3(), d.as_dvec3());
+                    for n_end in [n, side, (n + side).normalize(), d] {
+                        // An end plane 0.01 from p along the ray.
+                        let x = p + dd * 0.01;
+                        let ne = n_end.as_dvec3();
+                        if ne.dot(dd).abs() < 0.05 {
+                            continue;
+                        }
+                        let t_o = (ne.dot(x - o) / ne.dot(dd)) as f32;
+                        let want = ne.dot(x - p) / ne.dot(dd);
+                        let got = s.length_to(start.o, d, t_o, n_end) as f64;
+                        // Exact but for the f32 roundings of t_o and the sum.
+                        assert!((got - want).abs() <= 2e-9, "{got} against {want}");
+                    }
+                    assert!(s.clearly_ahead(1.0));
+                    assert!(!s.clearly_ahead(0.0));
+                    assert_eq!(g.spawn_in(&h, d, false).surface, None);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn a_point_rounded_onto_the_plane_moves_one_step_to_the_rays_side() {
+        let floor = floor_at_1000();
+        let g = Geometry::new(&[floor]).unwrap();
+        let d = Vec3::new(0.5, -0.75f32.sqrt(), 0.0);
+        let h = g
+            .intersect(&Ray::new(Vec3::new(-1.0, 1002.0, 0.0), d), 0.0, 10.0)
+            .unwrap();
+        let s = g.spawn_in(&h, d, true).surface.unwrap();
+        let below = f32::from_bits(1000f32.to_bits() - 1);
+        // On the plane: one f32 below it (the ray goes down).
+        let on = Vec3::new(0.25, 1000.0, 0.0);
+        assert_eq!(
+            g.onto_ray_side(&s, d, on),
+            Some(Vec3::new(0.25, below, 0.0))
+        );
+        // Already below: kept; one step above: not mended.
+        let q = Vec3::new(0.25, below, 0.0);
+        assert_eq!(g.onto_ray_side(&s, d, q), Some(q));
+        let above = f32::from_bits(1000f32.to_bits() + 1);
+        assert_eq!(g.onto_ray_side(&s, d, Vec3::new(0.25, above, 0.0)), None);
     }
 
     #[test]

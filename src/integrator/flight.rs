@@ -15,47 +15,70 @@
 //! volumetric path tracer samples the distance, then intersects up to it).
 //! Heterogeneous media query the whole ray first (their trackers need the
 //! segment's end).
+//!
+//! A ray that left a surface has its medium segment measured from the
+//! surface point ([`MediumSegment`]), to an end that depends on the plane the
+//! traced ray ends on: the query is limited to the collision distance plus
+//! the largest correction ([`MediumSegment::slack`]), and the segment's
+//! length is then computed from the hit found. Every surface whose segment
+//! ends before the collision is found, so the outcome is the full query's.
 
+use super::segment::MediumSegment;
 use crate::estimator::{
     self, FreeFlight, FreeFlightEstimator, MediumStats, PathChannels, closed_form,
 };
-use crate::geometry::SurfaceHit;
+use crate::geometry::{SurfaceHit, SurfaceStart};
 use crate::math::Ray;
 use crate::medium::Medium;
 use crate::sampling::Sampler;
 use crate::scene::Scene;
 
 /// The closest surface hit along `ray` (`0 < t`) and the free flight through
-/// `medium` up to it, as [`estimator::sample_free_flight`] on
-/// `[0, t_hit]` after a full closest-hit query would give, but with the query
-/// limited to the collision distance in homogeneous media. When the flight
-/// collides, the returned hit is `None` (nothing lies before the collision;
-/// a surface beyond it is not searched for).
+/// `medium` up to it, as [`estimator::sample_free_flight`] on the medium
+/// segment to the hit ([`MediumSegment::new`] of `ray`, `surface` and the
+/// hit, on whose ray the collision's `t` is) after a full closest-hit query
+/// would give, but with the query limited to the collision distance in
+/// homogeneous media. When the flight collides, the returned hit is `None`
+/// (nothing lies before the collision; a surface beyond it is not searched
+/// for).
 #[allow(clippy::too_many_arguments)]
 pub fn hit_and_free_flight(
     scene: &Scene,
     est: FreeFlightEstimator,
     medium: &Medium,
     ray: &Ray,
+    surface: Option<SurfaceStart>,
     channels: PathChannels,
     sampler: &mut Sampler,
     stats: &mut MediumStats,
 ) -> (Option<SurfaceHit>, FreeFlight) {
+    let segment = |hit: &Option<SurfaceHit>| {
+        MediumSegment::new(
+            ray,
+            surface,
+            hit.as_ref().map_or(f32::INFINITY, |h| h.t),
+            || hit.as_ref().map(|h| h.ng),
+        )
+    };
     let Medium::Homogeneous(h) = medium else {
         let hit = scene.geometry.intersect(ray, 0.0, f32::INFINITY);
-        let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
-        let flight =
-            estimator::sample_free_flight(est, medium, ray, 0.0, t_hit, channels, sampler, stats);
+        let seg = segment(&hit);
+        let flight = estimator::sample_free_flight(
+            est, medium, &seg.ray, 0.0, seg.t_end, channels, sampler, stats,
+        );
         return (hit, flight);
     };
     stats.free_flights += 1;
     let u = sampler.next_f32();
     let unbounded = closed_form::free_flight_u(h, 0.0, f32::INFINITY, channels.hero, u);
     let t_limit = match unbounded {
-        // One f32 past the collision, so that a surface at exactly `t` is
-        // reported (a flight to `t_max` = `t` escapes: `t < t_max` fails).
+        // One f32 past the collision (plus the largest amount by which the
+        // segment can outrun the traced ray), so that a surface at exactly
+        // `t` is reported (a flight to `t_max` = `t` escapes: `t < t_max`
+        // fails).
         FreeFlight::Collision { t, .. } if t.is_finite() => {
-            f32::from_bits(t.max(0.0).to_bits() + 1)
+            let t = t.max(0.0) + MediumSegment::slack(ray, surface);
+            f32::from_bits(t.to_bits() + 1)
         }
         _ => f32::INFINITY,
     };
@@ -65,10 +88,10 @@ pub fn hit_and_free_flight(
         // where the segment would have ended beyond it.
         (None, FreeFlight::Collision { .. }) => (hit, unbounded),
         _ => {
-            let t_hit = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
+            let t_end = segment(&hit).t_end;
             (
                 hit,
-                closed_form::free_flight_u(h, 0.0, t_hit, channels.hero, u),
+                closed_form::free_flight_u(h, 0.0, t_end, channels.hero, u),
             )
         }
     }

@@ -65,6 +65,7 @@
 
 use super::Counters;
 use super::nsmis::nee_weight;
+use super::segment::MediumSegment;
 use super::transport::{LightPick, NeeSample, ShadowEstimate, pick_light, sample_nee};
 use crate::estimator::equiangular::Equiangular;
 use crate::estimator::{self, majorant_distance};
@@ -329,8 +330,8 @@ fn nee_at(
     nee.value * weight.of(&nee)
 }
 
-/// The estimate of the direct light scattered along `[0, t_end)` of `ray`
-/// in medium `mid` by the equiangular strategy (and, in heterogeneous
+/// The estimate of the direct light scattered along the medium segment
+/// `seg` (`[0, t_end)` of its ray, [`MediumSegment`]) in medium `mid` by the equiangular strategy (and, in heterogeneous
 /// media, the majorant strategy), not multiplied by the path's `beta`. `r`
 /// are the path's pdf ratios before the segment's flight; `null_scattering`
 /// selects null-scattering MIS for the direction weights. Returns 0 under
@@ -338,8 +339,7 @@ fn nee_at(
 #[allow(clippy::too_many_arguments)]
 pub fn segment(
     scene: &Scene,
-    ray: &Ray,
-    t_end: f32,
+    seg: &MediumSegment,
     mid: u32,
     r: Rgb,
     mode: DistanceSampling,
@@ -353,8 +353,7 @@ pub fn segment(
     match &scene.media[mid as usize] {
         Medium::Homogeneous(h) => homogeneous(
             scene,
-            ray,
-            t_end,
+            seg,
             mid,
             h,
             r,
@@ -365,8 +364,7 @@ pub fn segment(
         ),
         Medium::Heterogeneous(het) => heterogeneous(
             scene,
-            ray,
-            t_end,
+            seg,
             mid,
             het,
             r,
@@ -381,8 +379,7 @@ pub fn segment(
 #[allow(clippy::too_many_arguments)]
 fn homogeneous(
     scene: &Scene,
-    ray: &Ray,
-    t_end: f32,
+    seg: &MediumSegment,
     mid: u32,
     h: &Homogeneous,
     r: Rgb,
@@ -391,6 +388,7 @@ fn homogeneous(
     sampler: &mut Sampler,
     counters: &mut Counters,
 ) -> Rgb {
+    let (ray, t_end) = (&seg.ray, seg.t_end);
     let Some(pick) = pick_light(scene, sampler) else {
         return Rgb::ZERO;
     };
@@ -413,7 +411,7 @@ fn homogeneous(
     };
     let l_d = nee_at(
         scene,
-        ray.at(t),
+        seg.point(&scene.geometry, t),
         mid,
         ray.d,
         &pick,
@@ -436,8 +434,7 @@ fn homogeneous(
 #[allow(clippy::too_many_arguments)]
 fn heterogeneous(
     scene: &Scene,
-    ray: &Ray,
-    t_end: f32,
+    seg: &MediumSegment,
     mid: u32,
     het: &Heterogeneous,
     r: Rgb,
@@ -446,6 +443,7 @@ fn heterogeneous(
     sampler: &mut Sampler,
     counters: &mut Counters,
 ) -> Rgb {
+    let (ray, t_end) = (&seg.ray, seg.t_end);
     let Some((lr, ta, tb)) = het.segment(ray, 0.0, t_end) else {
         return Rgb::ZERO;
     };
@@ -469,7 +467,7 @@ fn heterogeneous(
             let factor = equiangular_factor_heterogeneous(mode, het, ray, ta, tb, t, &eq);
             if factor > 0.0 && factor.is_finite() {
                 total += inscattered(
-                    scene, ray, ta, t, mid, &pick, weight, factor, sampler, counters,
+                    scene, seg, ta, t, mid, &pick, weight, factor, sampler, counters,
                 );
             }
         }
@@ -482,7 +480,7 @@ fn heterogeneous(
         let factor = majorant_factor(scene, mode, het, ray, ta, tb, t, &pick);
         if factor > 0.0 && factor.is_finite() {
             total += inscattered(
-                scene, ray, ta, t, mid, &pick, weight, factor, sampler, counters,
+                scene, seg, ta, t, mid, &pick, weight, factor, sampler, counters,
             );
         }
     }
@@ -490,11 +488,12 @@ fn heterogeneous(
 }
 
 /// `T_hat(ta, t) sigma_s(x(t)) L_d(x(t)) * factor` in a heterogeneous
-/// medium, the transmittance by the scene's estimator.
+/// medium, the transmittance by the scene's estimator along `seg.ray`; `x(t)`
+/// is [`MediumSegment::point`].
 #[allow(clippy::too_many_arguments)]
 fn inscattered(
     scene: &Scene,
-    ray: &Ray,
+    seg: &MediumSegment,
     ta: f32,
     t: f32,
     mid: u32,
@@ -505,7 +504,8 @@ fn inscattered(
     counters: &mut Counters,
 ) -> Rgb {
     let m = &scene.media[mid as usize];
-    let x = ray.at(t);
+    let ray = &seg.ray;
+    let x = seg.point(&scene.geometry, t);
     let stats = &mut counters.media[mid as usize];
     let (_, sigma_s) = m.sigma_a_s(x);
     stats.density_lookups += 1;

@@ -7,6 +7,7 @@ pub mod inscatter;
 pub mod nsmis;
 pub mod raymarch;
 pub mod raymarch_error;
+pub mod segment;
 pub mod transport;
 pub mod volpath;
 

@@ -78,10 +78,11 @@
 //! image from a coarse companion render (twice the step, a quarter of the
 //! environment directions, half the area-light points per edge).
 
+use super::segment::MediumSegment;
 use super::transport::{ShadowEnd, walk_transmittance};
 use super::{Counters, QuadratureRule, RayMarchSettings};
 use crate::error::KeyError;
-use crate::geometry::{Geometry, SurfaceHit};
+use crate::geometry::{Geometry, RayStart, SurfaceHit, SurfaceStart};
 use crate::light::Light;
 use crate::material::Material;
 use crate::math::{DVec3, Ray, Rgb, Vec2, Vec3, max_component};
@@ -189,6 +190,8 @@ pub fn radiance_with(
     let mut l = Rgb::ZERO;
     let mut tr = Rgb::ONE;
     let mut medium = scene.camera_medium;
+    // The surface point the ray left into a medium ([`MediumSegment`]).
+    let mut left: Option<SurfaceStart> = None;
     counters.paths += 1;
     for _ in 0..256 {
         counters.rays += 1;
@@ -196,13 +199,14 @@ pub fn radiance_with(
         let t_end = hit.as_ref().map_or(f32::INFINITY, |h| h.t);
         if let Some(mid) = medium {
             let m = &scene.media[mid as usize];
-            if let Some((t0, t1)) = extent(m, &ray, t_end) {
+            let seg = MediumSegment::new(&ray, left, t_end, || hit.as_ref().map(|h| h.ng));
+            if let Some((t0, t1)) = extent(m, &seg.ray, seg.t_end) {
                 l += march_camera_segment(
                     scene,
                     rm,
                     m,
                     medium,
-                    &ray,
+                    &seg,
                     (t0, t1),
                     &mut tr,
                     &mut budget,
@@ -225,7 +229,8 @@ pub fn radiance_with(
         l += tr * surface.material.emitted(h.ng, ray.d);
         if surface.material == Material::Null {
             medium = scene.medium_after(&h, ray.d, medium, &mut counters.medium_mismatches);
-            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
+            let start = scene.spawn(&h, ray.d, medium);
+            (ray, left) = (Ray::new(start.o, ray.d), start.surface);
             continue;
         }
         let material = surface.material;
@@ -295,12 +300,13 @@ fn march_camera_segment(
     rm: &RayMarchSettings,
     m: &Medium,
     medium: Option<u32>,
-    ray: &Ray,
+    seg: &MediumSegment,
     (t0, t1): (f32, f32),
     tr: &mut Rgb,
     budget: &mut StepBudget,
     counters: &mut Counters,
 ) -> Rgb {
+    let ray = &seg.ray;
     let phase = m.phase();
     let d_in = ray.d;
     let in_scattered = |p: Vec3, sigma_s: Rgb, counters: &mut Counters| -> Rgb {
@@ -322,9 +328,8 @@ fn march_camera_segment(
     // Distances along the ray are f64: at t = 400 (the sky scenes, in km) the
     // f32 spacing is 3e-5, 0.15% of a 0.02 step, and rounding each step's ends
     // in f32 jittered the step lengths by that much.
-    let (o, dir) = (ray.o.as_dvec3(), ray.d.as_dvec3());
     let source = |t: f64, counters: &mut Counters| -> (Rgb, Rgb) {
-        let p = (o + dir * t).as_vec3();
+        let p = seg.point_f64(&scene.geometry, t);
         let (sigma_a, sigma_s) = m.sigma_a_s(p);
         let mut s = in_scattered(p, sigma_s, counters);
         if m.has_emission() {
@@ -510,7 +515,7 @@ fn exp_neg(x: Rgb) -> Rgb {
 /// Deterministic direct light at `p`: sum over lights of
 /// `f(d) * T(p -> light) * L`, where `f` is the phase function or the BSDF
 /// times cosine. `surface` is the hit at a surface point `p` (shadow rays
-/// leave from its [`SurfaceHit::spawn_origin`]), `None` in a medium.
+/// leave from [`Scene::spawn`] of it), `None` for a point in a medium.
 fn direct_light(
     scene: &Scene,
     rm: &RayMarchSettings,
@@ -522,8 +527,8 @@ fn direct_light(
 ) -> Rgb {
     let mut sum = Rgb::ZERO;
     let origin_for = |d: Vec3| match surface {
-        Some(h) => h.spawn_origin(d),
-        None => p,
+        Some(h) => scene.spawn(h, d, medium),
+        None => RayStart::from(p),
     };
     for light in &scene.lights {
         match light {
@@ -542,7 +547,7 @@ fn direct_light(
                     continue;
                 }
                 let o = origin_for(d);
-                let end = ShadowEnd::Distance((*position - o).dot(d));
+                let end = ShadowEnd::Distance((*position - o.o).dot(d));
                 let t = transmittance(scene, rm, o, d, end, medium, counters);
                 sum += fv * t * *intensity / (dist * dist);
             }
@@ -648,7 +653,7 @@ pub fn fibonacci_sphere(i: u32, n: u32) -> Vec3 {
 fn transmittance(
     scene: &Scene,
     rm: &RayMarchSettings,
-    origin: Vec3,
+    origin: RayStart,
     d: Vec3,
     end: ShadowEnd,
     medium: Option<u32>,

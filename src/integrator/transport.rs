@@ -2,9 +2,10 @@
 //! and next-event estimation with multiple importance sampling.
 
 use super::Counters;
+use super::segment::MediumSegment;
 use crate::estimator::nsmis::TrackedTransmittance;
 use crate::estimator::{self, TransmittanceEstimator};
-use crate::geometry::{Crossing, Crossings, SurfaceHit};
+use crate::geometry::{Crossing, Crossings, RayStart, SurfaceHit, SurfaceStart};
 use crate::light::Light;
 use crate::math::{Ray, Rgb, Vec2, Vec3, max_component};
 use crate::medium::Medium;
@@ -101,7 +102,7 @@ pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
 /// deterministic ones.
 pub fn walk_transmittance(
     scene: &Scene,
-    origin: Vec3,
+    origin: impl Into<RayStart>,
     d: Vec3,
     end: ShadowEnd,
     medium: Option<u32>,
@@ -132,14 +133,15 @@ pub fn walk_transmittance(
 /// whether the walk is made at all (unbiased; see the constant).
 pub fn walk_segments(
     scene: &Scene,
-    origin: Vec3,
+    origin: impl Into<RayStart>,
     d: Vec3,
     end: ShadowEnd,
     medium: Option<u32>,
     counters: &mut Counters,
     mut segments: impl ShadowSegments,
 ) -> Rgb {
-    let ray = Ray::new(origin, d);
+    let start = origin.into();
+    let ray = Ray::new(start.o, d);
     let t_end = match end {
         ShadowEnd::Distance(dist) => dist,
         ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
@@ -166,9 +168,17 @@ pub fn walk_segments(
             }
         }
     }
-    let tr = match walk_gathered(scene, ray, t_end, medium, counters, &mut segments) {
+    let tr = match walk_gathered(
+        scene,
+        ray,
+        start.surface,
+        (t_end, end),
+        medium,
+        counters,
+        &mut segments,
+    ) {
         Some(tr) => tr,
-        None => walk_one_by_one(scene, origin, d, end, medium, counters, &mut segments),
+        None => walk_one_by_one(scene, start, d, end, medium, counters, &mut segments),
     };
     tr * weight
 }
@@ -204,12 +214,14 @@ pub const GATHERED_CROSSINGS: usize = 16;
 /// the same way every time), and the medium after each is chosen by the
 /// side it is crossed from ([`Scene::medium_after_prim`]), so two triangles
 /// crossed at one point (a shared edge) leave the same medium. Segment `i`
-/// is estimated on a ray from `origin + t_i d`; the roulette is played
+/// is estimated on a ray from `origin + t_i d`, the first from the surface
+/// point the ray left (`surface`, [`MediumSegment`]); the roulette is played
 /// before each segment in a medium after the first.
 fn walk_gathered<S: ShadowSegments>(
     scene: &Scene,
     ray: Ray,
-    t_end: f32,
+    surface: Option<SurfaceStart>,
+    (t_end, end): (f32, ShadowEnd),
     mut medium: Option<u32>,
     counters: &mut Counters,
     segments: &mut S,
@@ -232,12 +244,15 @@ fn walk_gathered<S: ShadowSegments>(
     for i in 0..=n {
         let stop = crossings.get(i).map_or(t_end, |c| c.t);
         if let Some(m) = medium {
-            let seg_ray = if i == 0 {
-                ray
+            let seg = if i == 0 {
+                MediumSegment::new(&ray, surface, stop, || match crossings.first() {
+                    Some(c) => Some(scene.geometry.normal(c.prim)),
+                    None => end_plane(scene, end, d),
+                })
             } else {
-                Ray::new(ray.at(start), d)
+                MediumSegment::new(&Ray::new(ray.at(start), d), None, stop - start, || None)
             };
-            tr *= segments.segment(m, &seg_ray, stop - start, counters);
+            tr *= segments.segment(m, &seg.ray, seg.t_end, counters);
             if max_component(tr) <= 0.0 {
                 return Some(Rgb::ZERO);
             }
@@ -269,6 +284,18 @@ fn walk_gathered<S: ShadowSegments>(
     Some(tr)
 }
 
+/// The unit normal of the plane a shadow ray's last segment ends on, for
+/// [`MediumSegment::new`]: the light triangle's for an area light, the ray's
+/// direction for a point at a finite distance, `None` for an infinite ray.
+#[inline]
+fn end_plane(scene: &Scene, end: ShadowEnd, d: Vec3) -> Option<Vec3> {
+    match end {
+        ShadowEnd::Surface(prim) => Some(scene.geometry.normal(prim)),
+        ShadowEnd::Distance(dist) if dist.is_finite() => Some(d),
+        ShadowEnd::Distance(_) => None,
+    }
+}
+
 /// [`walk_segments`] by one closest-hit query per interface, each from the
 /// previous hit's spawn origin, with the roulette before each traversal
 /// past a null interface: the walk for rays crossing more triangles than
@@ -276,21 +303,22 @@ fn walk_gathered<S: ShadowSegments>(
 /// transmittance).
 pub fn walk_one_by_one<S: ShadowSegments>(
     scene: &Scene,
-    origin: Vec3,
+    origin: impl Into<RayStart>,
     d: Vec3,
     end: ShadowEnd,
     mut medium: Option<u32>,
     counters: &mut Counters,
     segments: &mut S,
 ) -> Rgb {
+    let mut start = origin.into();
     let target = match end {
-        ShadowEnd::Distance(dist) => dist.is_finite().then(|| origin + d * dist),
+        ShadowEnd::Distance(dist) => dist.is_finite().then(|| start.o + d * dist),
         ShadowEnd::Surface(_) => None,
     };
-    let mut o = origin;
     let mut tr = Rgb::ONE;
     // A bound on interface crossings guards against pathological geometry.
     for i in 0..256 {
+        let o = start.o;
         let ray = Ray::new(o, d);
         let surface_end = matches!(end, ShadowEnd::Surface(_));
         let remaining = match end {
@@ -321,7 +349,11 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         let hit = scene.geometry.intersect_hit(&ray, 0.0, remaining);
         let seg_end = hit.map_or(remaining, |h| h.t);
         if let Some(m) = medium {
-            tr *= segments.segment(m, &ray, seg_end, counters);
+            let seg = MediumSegment::new(&ray, start.surface, seg_end, || match hit {
+                Some(h) => Some(scene.geometry.normal(h.prim)),
+                None => end_plane(scene, end, d),
+            });
+            tr *= segments.segment(m, &seg.ray, seg.t_end, counters);
             if max_component(tr) <= 0.0 {
                 return Rgb::ZERO;
             }
@@ -349,7 +381,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         }
         let h = scene.geometry.surface_hit(h);
         medium = scene.medium_after(&h, d, medium, &mut counters.medium_mismatches);
-        o = h.spawn_origin(d);
+        start = scene.spawn(&h, d, medium);
     }
     tr
 }
@@ -365,7 +397,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
 #[allow(clippy::too_many_arguments)]
 pub fn shadow_transmittance(
     scene: &Scene,
-    origin: Vec3,
+    origin: impl Into<RayStart>,
     d: Vec3,
     end: ShadowEnd,
     medium: Option<u32>,
@@ -448,8 +480,8 @@ impl ShadowSegments for MonteCarloSegments<'_> {
 /// with which the vertex's own sampling would pick `d`), and returns
 /// `f * Tr * L / pdf_light`, MIS-weighted against the vertex's sampling for
 /// area and environment lights. `surface` is the hit at a surface vertex
-/// (its point is `p`; the shadow ray leaves from its
-/// [`SurfaceHit::spawn_origin`]), `None` in a medium.
+/// (its point is `p`; the shadow ray leaves from
+/// [`Scene::spawn`] of it), `None` in a medium.
 ///
 /// **Chromatic media.** `Tr` is the scene's transmittance estimator run per
 /// channel (unbiased for every channel; no hero is involved). The caller
@@ -496,7 +528,7 @@ pub fn direct_light(
     if max_component(f) <= 0.0 {
         return Rgb::ZERO;
     }
-    let (origin, end) = shadow_start(p, surface, &ls);
+    let (origin, end) = shadow_start(scene, p, surface, medium, &ls);
     let tr = shadow_transmittance(
         scene,
         origin,
@@ -618,25 +650,28 @@ impl NeeSample {
 }
 
 /// The shadow ray's origin and end toward a light sample `ls` from a vertex
-/// at `p`: `surface` is the hit at a surface vertex (the ray leaves from its
-/// [`SurfaceHit::spawn_origin`]), `None` in a medium; an area light's ray
+/// at `p`: `surface` is the hit at a surface vertex (the ray leaves from
+/// [`Scene::spawn`] of it), `None` in a medium; an area light's ray
 /// ends short of the sampled triangle's plane ([`ShadowEnd::Surface`]).
 /// Shared by [`direct_light`] and [`sample_nee`].
+#[inline(always)]
 fn shadow_start(
+    scene: &Scene,
     p: Vec3,
     surface: Option<&SurfaceHit>,
+    medium: Option<u32>,
     ls: &crate::light::LightSample,
-) -> (Vec3, ShadowEnd) {
-    let origin = match surface {
-        Some(h) => h.spawn_origin(ls.d),
-        None => p,
+) -> (RayStart, ShadowEnd) {
+    let start = match surface {
+        Some(h) => scene.spawn(h, ls.d, medium),
+        None => RayStart::from(p),
     };
     let end = match ls.prim {
         Some(prim) => ShadowEnd::Surface(prim),
-        None if ls.dist.is_finite() => ShadowEnd::Distance(ls.dist - (origin - p).dot(ls.d)),
+        None if ls.dist.is_finite() => ShadowEnd::Distance(ls.dist - (start.o - p).dot(ls.d)),
         None => ShadowEnd::Distance(f32::INFINITY),
     };
-    (origin, end)
+    (start, end)
 }
 
 /// One next-event estimate from a vertex at `p` toward the light `pick`
@@ -665,7 +700,7 @@ pub fn sample_nee(
     if max_component(f) <= 0.0 {
         return None;
     }
-    let (origin, end) = shadow_start(p, surface, &ls);
+    let (origin, end) = shadow_start(scene, p, surface, medium, &ls);
     let tracked = match shadow {
         ShadowEstimate::Scene => TrackedTransmittance {
             tr: shadow_transmittance(
@@ -706,7 +741,7 @@ pub fn sample_nee(
 #[allow(clippy::too_many_arguments)]
 pub fn tracked_shadow(
     scene: &Scene,
-    origin: Vec3,
+    origin: impl Into<RayStart>,
     d: Vec3,
     end: ShadowEnd,
     medium: Option<u32>,

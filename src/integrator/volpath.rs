@@ -110,8 +110,10 @@ use super::Counters;
 use super::flight::hit_and_free_flight;
 use super::inscatter::{self, DirectionWeight, DistanceSampling};
 use super::nsmis::{LightRatio, NeeMis, unidirectional_weight};
+use super::segment::MediumSegment;
 use super::transport::{ShadowEstimate, direct_light, emission_weight, pick_light, sample_nee};
 use crate::estimator::{self, FreeFlight, PathChannels};
+use crate::geometry::SurfaceStart;
 use crate::math::{Ray, Rgb, max_component};
 use crate::medium::Medium;
 use crate::sampling::Sampler;
@@ -316,8 +318,50 @@ pub fn radiance_observed(
 
 /// [`radiance_observed`], also handing every contribution to `sink` with
 /// its path's number of scattering events ([`RadianceSink`]).
-#[allow(clippy::too_many_lines)]
+///
+/// The path loop is specialised for whether any medium of the scene
+/// measures its segments from the surface point a ray left
+/// ([`Scene::surface_starts`]): scenes where none does (the depth an origin
+/// offset leaves out is below 1e-6 everywhere) run the loop without that
+/// state (callgrind, peer fog: 0.8% fewer instructions than the loop with
+/// it; docs/BENCHMARKS.md).
 pub fn radiance_split<S: RadianceSink>(
+    scene: &Scene,
+    ray: Ray,
+    use_media: bool,
+    sampler: &mut Sampler,
+    counters: &mut Counters,
+    observe: impl FnMut(&ScatteringVertex),
+    sink: &mut S,
+) -> Rgb {
+    if use_media && scene.surface_starts.contains(&true) {
+        path_loop::<S, true>(scene, ray, use_media, sampler, counters, observe, sink)
+    } else {
+        path_loop::<S, false>(scene, ray, use_media, sampler, counters, observe, sink)
+    }
+}
+
+/// Where a ray leaving hit `h` along `d` into `medium` starts, and the
+/// surface point its medium segment is measured from (with
+/// `SURFACE_STARTS`; see [`Scene::spawn`]).
+#[inline(always)]
+fn leave<const SURFACE_STARTS: bool>(
+    scene: &Scene,
+    h: &crate::geometry::SurfaceHit,
+    d: crate::math::Vec3,
+    medium: Option<u32>,
+) -> (Ray, Option<SurfaceStart>) {
+    if SURFACE_STARTS {
+        let start = scene.spawn(h, d, medium);
+        (Ray::new(start.o, d), start.surface)
+    } else {
+        (Ray::new(h.spawn_origin(d), d), None)
+    }
+}
+
+/// The loop of [`radiance_split`].
+#[allow(clippy::too_many_lines)]
+fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
     scene: &Scene,
     mut ray: Ray,
     use_media: bool,
@@ -344,6 +388,9 @@ pub fn radiance_split<S: RadianceSink>(
     let mut prev_p = ray.o;
     counters.paths += 1;
     let mut null_crossings = 0u32;
+    // The surface point the ray left into a medium, from which its medium
+    // segment is measured (`Scene::spawn`, `MediumSegment`).
+    let mut left: Option<SurfaceStart> = None;
 
     loop {
         counters.rays += 1;
@@ -359,14 +406,16 @@ pub fn radiance_split<S: RadianceSink>(
 
         if let Some(mid) = medium {
             let m = &scene.media[mid as usize];
+            // The medium segment to the hit, from the surface the ray left
+            // (`hit_and_free_flight` below makes its own from `left`).
+            let seg = MediumSegment::new(&ray, left, t_hit, || hit.as_ref().map(|h| h.ng));
             let channels = path_channels(m, &mut hero, path.beta, sampler);
             // Equiangular / MIS distance sampling of the direct light along
             // this segment (module docs of `inscatter`).
             if distance != DistanceSampling::Transmittance && use_media && depth < max_depth {
                 let d = inscatter::segment(
                     scene,
-                    &ray,
-                    t_hit,
+                    &seg,
                     mid,
                     path.r,
                     distance,
@@ -383,9 +432,9 @@ pub fn radiance_split<S: RadianceSink>(
                 estimator::sample_free_flight_nsmis(
                     settings.free_flight,
                     m,
-                    &ray,
+                    &seg.ray,
                     0.0,
-                    t_hit,
+                    seg.t_end,
                     channels,
                     sampler,
                     &mut counters.media[mid as usize],
@@ -395,9 +444,9 @@ pub fn radiance_split<S: RadianceSink>(
                     estimator::sample_free_flight(
                         settings.free_flight,
                         m,
-                        &ray,
+                        &seg.ray,
                         0.0,
-                        t_hit,
+                        seg.t_end,
                         channels,
                         sampler,
                         &mut counters.media[mid as usize],
@@ -415,6 +464,7 @@ pub fn radiance_split<S: RadianceSink>(
                     settings.free_flight,
                     m,
                     &ray,
+                    left,
                     channels,
                     sampler,
                     &mut counters.media[mid as usize],
@@ -456,7 +506,7 @@ pub fn radiance_split<S: RadianceSink>(
                         throughput: path,
                         hero,
                     });
-                    let p = ray.at(t);
+                    let p = seg.point(&scene.geometry, t);
                     let phase = m.phase();
                     let d_in = ray.d;
                     let eval = |d| {
@@ -475,7 +525,7 @@ pub fn radiance_split<S: RadianceSink>(
                         (_, Medium::Homogeneous(h)) => match pick_light(scene, sampler) {
                             Some(pick) => {
                                 let w = inscatter::transmittance_weight(
-                                    scene, distance, h, &ray, t_hit, t, r_before, &pick,
+                                    scene, distance, h, &seg.ray, seg.t_end, t, r_before, &pick,
                                 );
                                 if w > 0.0 {
                                     let dw = if null_scattering {
@@ -524,6 +574,7 @@ pub fn radiance_split<S: RadianceSink>(
                     }
                     prev_p = p;
                     ray = Ray::new(p, ps.d_out);
+                    left = None;
                     if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
                         break;
                     }
@@ -592,7 +643,7 @@ pub fn radiance_split<S: RadianceSink>(
             if use_media {
                 medium = scene.medium_after(&h, ray.d, medium, &mut counters.medium_mismatches);
             }
-            ray = Ray::new(h.spawn_origin(ray.d), ray.d);
+            (ray, left) = leave::<SURFACE_STARTS>(scene, &h, ray.d, medium);
             continue;
         }
 
@@ -658,7 +709,7 @@ pub fn radiance_split<S: RadianceSink>(
             r_l = LightRatio::at_vertex(path.r, bs.pdf);
         }
         prev_p = h.p;
-        ray = Ray::new(h.spawn_origin(bs.d_out), bs.d_out);
+        (ray, left) = leave::<SURFACE_STARTS>(scene, &h, bs.d_out, medium);
         if !continue_path(&mut path.beta, depth, settings.rr_depth, sampler, counters) {
             break;
         }

@@ -874,7 +874,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     if marched {
         refuse_scattered_emission(&media, &medium_names, ov)?;
     }
-    let scene = Scene {
+    let mut scene = Scene {
         file: PathBuf::new(),
         settings,
         camera,
@@ -884,9 +884,11 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         lights,
         media,
         medium_names,
+        surface_starts: Vec::new(),
         setup_time_s: 0.0,
         warnings: Vec::new(),
     };
+    scene.surface_starts = super::offsets::surface_starts(&super::offsets::origin_offsets(&scene));
     check_camera_medium(&scene)?;
     check_null_scattering(&scene)?;
     Ok(scene)

@@ -154,9 +154,14 @@ fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
     ))
 }
 
-/// Mean free paths shorter than this many times the distance a ray origin is
-/// moved off a surface get a warning ([`dense_media_at_coarse_surfaces`]).
-const OFFSET_BIAS_WARNING: f32 = 1e-3;
+/// Media whose mean free path is shorter than this many times the distance a
+/// ray origin is moved off a surface get a warning
+/// ([`dense_media_at_coarse_surfaces`]): an expected bias of about 4e-4.
+const OFFSET_BIAS_WARNING: f32 = 0.05;
+
+/// The measured relative bias over `(sigma_t delta)^2`
+/// ([`dense_media_at_coarse_surfaces`]).
+const OFFSET_BIAS_PER_SQUARE: f32 = 0.15;
 
 /// A medium so dense that its mean free path is comparable to the `f32`
 /// spacing of the coordinates of the surfaces it touches.
@@ -164,60 +169,42 @@ const OFFSET_BIAS_WARNING: f32 = 1e-3;
 /// A ray leaving a surface starts a few `f32` ulps of the hit point's
 /// coordinates off it ([`crate::geometry::offset_ray_origin`]; the hit's
 /// error bound along the normal, doubled, plus one rounding away, and at
-/// least 2^-100): the sliver between the surface and the new origin is not
-/// part of the ray. Inside a medium that skips an optical depth of about
-/// `sigma_t delta / |cos|` per crossing (`delta` the offset, `cos` the
-/// ray's angle to the normal): a bias of that relative size. A face through
-/// 0 (a floor at y = 0) has a tiny `delta`; a face at y = 1000 has 3 ulps of
-/// 1000, 1.8e-4, so a density of 1000 there skips 0.18 mean free paths per
-/// crossing (a Seeliger slab measured 19% dark). Positions are `f32`, so
+/// least 2^-100): `delta`, 3 ulps of 1000 (1.8e-4) on a face at y = 1000.
+/// Medium segments are measured from the surface point, not the origin
+/// ([`crate::geometry::SurfaceStart`]), so the optical depth is first-order
+/// exact, but a collision next to the surface can only be placed on the
+/// `f32` grid, and no representable point lies between the face and one
+/// ulp from it: collisions there move by up to an ulp (a Seeliger slab with
+/// its face at y = 1000: `sigma_t` 1000, `sigma_t delta` = 0.18, measured
+/// -0.45% +- 0.11%; it was -19% while segments started at the origin;
+/// `sigma_t` 300: -0.08% +- 0.11%). The bias is second order, about
+/// [`OFFSET_BIAS_PER_SQUARE`] `(sigma_t delta)^2`, and meaningless beyond
+/// `sigma_t delta` of about 1 (1e4 there: -24%). Positions are `f32`, so
 /// such a scene cannot be rendered exactly; it is warned about (an estimate
 /// per medium, from the largest `sigma_t` and the largest offset over the
 /// medium's interface meshes and every non-interface mesh), not refused.
 fn dense_media_at_coarse_surfaces(scene: &Scene, out: &mut Vec<KeyError>) {
-    let g = &scene.geometry;
-    // Per mesh, the largest origin offset over its triangles: 3 ulps of the
-    // triangle's coordinates along its normal (2^-24 relative each).
-    let offsets: Vec<f32> = (0..g.mesh_count())
-        .map(|m| {
-            g.mesh_prims(m)
-                .map(|p| {
-                    let [a, b, c] = g.triangle(p);
-                    let far = a.abs().max(b.abs()).max(c.abs());
-                    3.0 * f32::EPSILON * 0.5 * g.normal(p).abs().dot(far)
-                })
-                .fold(0.0, f32::max)
-        })
-        .collect();
-    for (mi, medium) in scene.media.iter().enumerate() {
-        let sigma = match medium {
-            crate::medium::Medium::Homogeneous(h) => h.sigma_t().max_element(),
-            crate::medium::Medium::Heterogeneous(h) => h.sigma_t_peak(),
-        };
-        if sigma.is_nan() || sigma <= 0.0 {
+    for (mi, offset) in super::offsets::origin_offsets(scene).iter().enumerate() {
+        let Some(offset) = offset else {
             continue;
-        }
-        let mi = mi as u32;
-        let delta = scene
-            .surfaces
-            .iter()
-            .zip(&offsets)
-            .filter(|(s, _)| !s.is_interface || s.interior == Some(mi) || s.exterior == Some(mi))
-            .map(|(_, &o)| o)
-            .fold(0.0, f32::max)
-            .max(2f32.powi(-100));
+        };
+        let (sigma, delta) = (offset.sigma, offset.delta);
         let skipped = sigma * delta;
         if skipped > OFFSET_BIAS_WARNING {
+            let bias = OFFSET_BIAS_PER_SQUARE * skipped * skipped;
             out.push(KeyError::new(
-                format!("media.{}", scene.medium_names[mi as usize]),
+                format!("media.{}", scene.medium_names[mi]),
                 "",
                 format!(
-                    "is so dense (sigma_t up to {sigma:.3e} per unit) that rays leaving the \
-                     surfaces it touches, whose origins are moved up to {delta:.2e} off them \
-                     (f32 spacing of their coordinates), skip about {skipped:.1e} mean free \
-                     paths per crossing: where rays cross those surfaces, expect a bias of up to \
-                     that relative size (more at grazing angles); scale the scene up and the \
-                     density down, or move it toward the origin"
+                    "is so dense (sigma_t up to {sigma:.3e} per unit) that its mean free path is only \
+                     {:.0} times the f32 spacing of the coordinates of the surfaces it \
+                     touches (ray origins moved up to {delta:.2e} off them, {skipped:.1e} mean \
+                     free paths): collisions next to those surfaces cannot be placed exactly; \
+                     expect a relative bias of about {:.1e} (0.15 x {skipped:.1e}^2, more at \
+                     grazing angles) where rays cross them; scale the scene up and the density \
+                     down, or move it toward the origin",
+                    3.0 / skipped,
+                    bias.min(1.0),
                 ),
             ));
         }

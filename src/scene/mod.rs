@@ -10,11 +10,12 @@ pub mod key_path;
 pub mod limits;
 pub mod lint;
 pub mod medium_desc;
+pub mod offsets;
 pub mod parse;
 pub mod phase_desc;
 
 use crate::camera::Camera;
-use crate::geometry::{Geometry, SurfaceHit};
+use crate::geometry::{Geometry, RayStart, SurfaceHit};
 use crate::integrator::RenderSettings;
 use crate::light::Light;
 use crate::material::Material;
@@ -63,6 +64,10 @@ pub struct Scene {
     pub media: Vec<Medium>,
     /// Media names, same order as `media`.
     pub medium_names: Vec<String>,
+    /// Per medium, whether rays entering it from a surface measure their
+    /// medium segments from the surface point ([`Scene::spawn`],
+    /// [`offsets::surface_starts`]).
+    pub surface_starts: Vec<bool>,
     /// Time spent loading and building, seconds.
     pub setup_time_s: f64,
     /// Likely mistakes that are not errors (see [`lint`]), one line each,
@@ -98,6 +103,16 @@ impl Surface {
 }
 
 impl Scene {
+    /// Where a ray leaving hit `h` along unit `dir` into `medium` (`None`:
+    /// vacuum) starts: with the surface point its medium segments are
+    /// measured from if that medium needs it ([`Scene::surface_starts`]),
+    /// else at the origin alone ([`Geometry::spawn_in`]).
+    #[inline]
+    pub fn spawn(&self, h: &SurfaceHit, dir: Vec3, medium: Option<u32>) -> RayStart {
+        let exact = medium.is_some_and(|m| self.surface_starts[m as usize]);
+        self.geometry.spawn_in(h, dir, exact)
+    }
+
     /// The medium a ray enters when it crosses surface `hit` travelling along
     /// `d`, given that it was in `current` (see `Surface::medium_after` for
     /// `mismatches`).
