@@ -429,6 +429,48 @@ fn shadow_rays_leaving_a_floor_in_a_dense_layer_far_from_the_origin_see_all_of_i
 }
 
 #[test]
+fn shadow_rays_from_a_floor_in_a_dense_layer_to_a_point_light_in_it_see_all_of_it() {
+    // The layer above, a point light of intensity 1 at (0, 1000.001, 0)
+    // inside it, and a camera looking straight down at the floor point
+    // q = (0.001, 1000, 0) through a pixel 1e-6 wide. The shadow ray ends at
+    // the light, so its segment from the floor is the distance `r` itself:
+    // L = (rho / pi) cos(theta) / r^2 exp(-sigma r) exp(-sigma h). A segment
+    // from the shadow ray's origin, 1.8e-4 over the floor, was short by that
+    // offset's projection on the ray: the image read +9.8%, in volpath and
+    // in the ray marcher.
+    let sigma_a = 300.0f32;
+    let y_light = 1000.001f32;
+    let view = |integrator: &str| {
+        floor_under_an_absorbing_layer(sigma_a, integrator)
+            .replace(
+                "type = \"directional\"\ndirection = [0.5, -0.8660254037844386, 0.0]\nirradiance = 1.0",
+                &format!("type = \"point\"\nposition = [0.0, {y_light}, 0.0]\nintensity = 1.0"),
+            )
+            .replace("from = [0.0, 1004.330127, 2.5]", "from = [0.001, 1004.0, 0.0]")
+            .replace(
+                "at = [0.0, 1000.0, 0.0]\nwidth = 1.0",
+                "at = [0.001, 1000.0, 0.0]\nup = [0.0, 0.0, 1.0]\nwidth = 1e-6",
+            )
+    };
+    let (dx, dy) = (0.001f32 as f64, (y_light - 1000.0) as f64);
+    let r = (dx * dx + dy * dy).sqrt();
+    let h = (1000.002f32 - 1000.0f32) as f64;
+    let sigma = sigma_a as f64;
+    let truth = 0.5 / std::f64::consts::PI * (dy / r) / (r * r) * (-sigma * (r + h)).exp();
+    let (_, out) = common::render_str(&view("raymarch"), &Overrides::default());
+    for p in &out.image.mean {
+        let rel = (p[0] as f64 - truth).abs() / truth;
+        assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
+    }
+    let (mean, se) = image_mean(&view("volpath").replace("spp = 4\n", "spp = 4096\n"));
+    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
+    assert!(
+        (mean - truth).abs() <= 4.0 * se,
+        "volpath: {mean} +- {se} against {truth}"
+    );
+}
+
+#[test]
 fn a_medium_dense_at_the_scale_of_its_surfaces_f32_spacing_is_warned_about() {
     let at_1000 = |sigma: &str| slab_at_1000(&format!("type = \"homogeneous\"\nsigma_t = {sigma}"));
     let warnings = |text: &str| {
