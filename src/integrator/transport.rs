@@ -217,6 +217,7 @@ pub const GATHERED_CROSSINGS: usize = 16;
 /// is estimated on a ray from `origin + t_i d`, the first from the surface
 /// point the ray left (`surface`, [`MediumSegment`]); the roulette is played
 /// before each segment in a medium after the first.
+#[inline(always)]
 fn walk_gathered<S: ShadowSegments>(
     scene: &Scene,
     ray: Ray,
@@ -244,15 +245,18 @@ fn walk_gathered<S: ShadowSegments>(
     for i in 0..=n {
         let stop = crossings.get(i).map_or(t_end, |c| c.t);
         if let Some(m) = medium {
-            let seg = if i == 0 {
-                MediumSegment::new(&ray, surface, stop, || match crossings.first() {
-                    Some(c) => Some(scene.geometry.normal(c.prim)),
-                    None => end_plane(scene, end, d),
-                })
-            } else {
-                MediumSegment::new(&Ray::new(ray.at(start), d), None, stop - start, || None)
+            let (seg_ray, length) = match surface {
+                Some(_) if i == 0 => {
+                    let seg = MediumSegment::new(&ray, surface, stop, || match crossings.first() {
+                        Some(c) => Some(scene.geometry.normal(c.prim)),
+                        None => end_plane(scene, end, d),
+                    });
+                    (seg.ray, seg.t_end)
+                }
+                _ if i == 0 => (ray, stop),
+                _ => (Ray::new(ray.at(start), d), stop - start),
             };
-            tr *= segments.segment(m, &seg.ray, seg.t_end, counters);
+            tr *= segments.segment(m, &seg_ray, length, counters);
             if max_component(tr) <= 0.0 {
                 return Some(Rgb::ZERO);
             }

@@ -34,7 +34,8 @@ impl OriginOffset {
 /// the offset's estimate; 1e-3 at the most grazing angle
 /// [`crate::geometry::SurfaceStart::length_to`] corrects), far below any
 /// Monte Carlo error, and such media do not pay for the surface point
-/// (callgrind: 2.4-4.1% more instructions per path on the peer scenes).
+/// (callgrind: 2.2-3.1% more instructions per path on the peer scenes where
+/// it is on, 1.2-1.4% where it is off; docs/BENCHMARKS.md).
 pub const SURFACE_START_ABOVE: f32 = 1e-6;
 
 /// Per medium (in [`Scene::media`] order), its [`OriginOffset`]; `None` for
