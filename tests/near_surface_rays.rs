@@ -258,7 +258,10 @@ struct LeaveTally {
     /// Rays into the box that found no other face.
     misses: u64,
     /// Spawned origins more than 4 ulps (of the triangle's largest
-    /// coordinate) away from the hit point.
+    /// coordinate) off the face's plane, more than 8 times that along the
+    /// ray, or more than 3 ulps beside the line through the hit point along
+    /// the ray (7 within 7.2 degrees of the plane, where the move along the
+    /// ray is capped and the rest is made along the normal).
     large_offsets: u64,
     first: Option<String>,
 }
@@ -297,7 +300,16 @@ fn rays_leaving_faces(
                         let dir = direction(n, f.t1, f.t2, theta as f64, phi).as_vec3();
                         let o = h.spawn_origin(dir);
                         t.rays += 1;
-                        if (o - h.p).abs().max_element() > 4.0 * f32::EPSILON * coord {
+                        let off = (o - h.p).as_dvec3();
+                        let ulp = f32::EPSILON as f64 * coord as f64;
+                        let d64 = dir.as_dvec3();
+                        let along = off.dot(d64);
+                        let beside = (off - d64 * along).length();
+                        let grazing = f.n.dot(d64).abs() < 0.125;
+                        if off.dot(f.n).abs() > 4.0 * ulp
+                            || along.abs() > 32.0 * ulp
+                            || beside > if grazing { 7.0 } else { 3.0 } * ulp
+                        {
                             t.large_offsets += 1;
                         }
                         let next = g.intersect(&Ray::new(o, dir), 0.0, f32::INFINITY);

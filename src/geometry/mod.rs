@@ -18,7 +18,8 @@
 //! - hit points are computed in f64 and carry a bound on their rounding
 //!   error ([`SurfaceHit::p_error`], about half an f32 ulp);
 //! - rays leaving a surface start at [`SurfaceHit::spawn_origin`], the hit
-//!   point moved off the surface by more than that bound, so the surface is
+//!   point moved off the surface by more than that bound (along the ray, so
+//!   the ray stays on the line through the hit point), so the surface is
 //!   behind them; rays into a medium also carry the surface point
 //!   ([`Geometry::spawn_in`], [`SurfaceStart`]), so their medium segments
 //!   are measured from the surface itself;
@@ -430,7 +431,7 @@ impl SurfaceStart {
 
     /// Whether the point at distance `t` from `p` along the ray is certainly
     /// on the ray's side of the surface without the exact test
-    /// ([`Geometry::onto_ray_side`]): its height `t cos` is at least twice
+    /// ([`Geometry::onto_side`]): its height `t cos` is at least twice
     /// the origin's, which itself exceeds twice the rounding error bound of
     /// `p` along the normal (so the point clears the plane by that bound
     /// plus its own rounding).
@@ -460,17 +461,35 @@ impl Geometry {
         RayStart { o, surface }
     }
 
-    /// `q`, a point rounded to `f32` next to the surface of `s` (left along
-    /// unit `d`), if it lies strictly on the ray's side of the triangle's
-    /// plane (the plane in `f64` from the triangle's vertices: exact to `f64`
+    /// A medium vertex `q` at distance `room` along unit `d` before the
+    /// face `prim` (geometric normal `ng`) that its segment ends on, kept
+    /// strictly before that face: `q` itself where `room` clearly exceeds
+    /// `q`'s rounding (`room |ng . d|` at least `2^-21` of `q`'s largest
+    /// coordinate), else [`Geometry::onto_side`] toward `-d`, else `q`. A
+    /// collision that rounded onto or past the face would go on in the
+    /// medium on the far side of it (an unbounded phantom of it), and its
+    /// rays would trip the medium-declaration check.
+    #[inline]
+    pub fn kept_before(&self, prim: u32, ng: Vec3, d: Vec3, room: f32, q: Vec3) -> Vec3 {
+        if room * ng.dot(d).abs() >= q.abs().max_element() * (1.0 / (1u32 << 21) as f32) {
+            return q;
+        }
+        self.onto_side(prim, -d, q).unwrap_or(q)
+    }
+
+    /// `q`, a point rounded to `f32` next to triangle `prim`, if it lies
+    /// strictly on the side of the triangle's plane that `toward` points to
+    /// (the plane in `f64` from the triangle's vertices: exact to `f64`
     /// roundings, far below `f32` spacing); else `q` moved one `f32` step per
     /// coordinate toward that side (along the signs of the normal), if that
-    /// lies on it; else `None`. The nearest representable point on the ray's
-    /// side, for a point that rounded onto the plane or past it.
-    pub fn onto_ray_side(&self, s: &SurfaceStart, d: Vec3, q: Vec3) -> Option<Vec3> {
-        let [a, b, c] = self.tris[s.prim as usize].map(|v| v.as_dvec3());
+    /// lies on it; else `None`. The nearest representable point on that
+    /// side, for a point that rounded onto the plane or past it. For a ray
+    /// leaving the triangle along `d`, `toward = d`; for a point before a
+    /// face the ray reaches, `toward = -d`.
+    pub fn onto_side(&self, prim: u32, toward: Vec3, q: Vec3) -> Option<Vec3> {
+        let [a, b, c] = self.tris[prim as usize].map(|v| v.as_dvec3());
         let mut n = (b - a).cross(c - a);
-        if n.dot(d.as_dvec3()) < 0.0 {
+        if n.dot(toward.as_dvec3()) < 0.0 {
             n = -n;
         }
         let ahead = |q: Vec3| n.dot(q.as_dvec3() - a) > 0.0;
@@ -566,14 +585,35 @@ fn next_float(x: f32, sign: f32) -> f32 {
 /// distances, and x86 cores take a slow microcode assist for subnormal
 /// operands: on the peer fog scene (a floor at y = 0) that was a third of
 /// the render time (docs/BENCHMARKS.md).
+///
+/// **Along the ray, not the normal.** The move off the plane is made along
+/// `dir` itself, by `k / cos` (`k` the distance off the plane above, `cos =
+/// |ng . dir|`), so the new ray runs on the line through `p` and the surfaces
+/// it reaches are hit where that line meets them. Moved along the normal, the
+/// ray ran parallel to that line, `k sin` beside it, and every later vertex
+/// was shifted sideways by about `k tan` (2 ulps x tan 30 = 1.1e-4 at
+/// y = 1000: a floor lit by a point light 1.4e-3 away read -15%). Within
+/// `acos(1 / ALONG_MAX)` of the plane (7.2 degrees) the move along `dir` is
+/// capped at `ALONG_MAX k` and the rest of `k` is made along the normal, so
+/// that a grazing ray cannot jump over nearby geometry.
 #[inline]
 pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
     let k = 2.0 * ng.abs().dot(p_error);
-    let moved = p + n * k;
+    let cos = n.dot(dir);
+    let along = if cos * ALONG_MAX >= 1.0 {
+        k / cos
+    } else {
+        k * ALONG_MAX
+    };
+    let moved = p + dir * along + n * (k - along * cos).max(0.0);
     let away = |q: f32, n: f32| off_tiny(if n == 0.0 { q } else { next_float(q, n) }, n);
     Vec3::new(away(moved.x, n.x), away(moved.y, n.y), away(moved.z, n.z))
 }
+
+/// [`offset_ray_origin`] moves a ray's origin along its direction by at most
+/// this many times its distance off the surface.
+const ALONG_MAX: f32 = 8.0;
 
 /// Origin components smaller than this (2^-100, 7.9e-31) and not 0 are
 /// moved to it ([`off_tiny`]). Large enough that the origin's coordinate
@@ -775,14 +815,14 @@ mod tests {
         // On the plane: one f32 below it (the ray goes down).
         let on = Vec3::new(0.25, 1000.0, 0.0);
         assert_eq!(
-            g.onto_ray_side(&s, d, on),
+            g.onto_side(s.prim, d, on),
             Some(Vec3::new(0.25, below, 0.0))
         );
         // Already below: kept; one step above: not mended.
         let q = Vec3::new(0.25, below, 0.0);
-        assert_eq!(g.onto_ray_side(&s, d, q), Some(q));
+        assert_eq!(g.onto_side(s.prim, d, q), Some(q));
         let above = f32::from_bits(1000f32.to_bits() + 1);
-        assert_eq!(g.onto_ray_side(&s, d, Vec3::new(0.25, above, 0.0)), None);
+        assert_eq!(g.onto_side(s.prim, d, Vec3::new(0.25, above, 0.0)), None);
     }
 
     #[test]

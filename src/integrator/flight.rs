@@ -75,9 +75,14 @@ pub fn hit_and_free_flight(
         // One f32 past the collision (plus the largest amount by which the
         // segment can outrun the traced ray), so that a surface at exactly
         // `t` is reported (a flight to `t_max` = `t` escapes: `t < t_max`
-        // fails).
+        // fails), and past the room the collision point's rounding needs,
+        // so that a face it could round onto is found too (the returned
+        // hit, beyond the collision, lets the caller keep the point before
+        // it: `Geometry::kept_before`).
         FreeFlight::Collision { t, .. } if t.is_finite() => {
-            let t = t.max(0.0) + MediumSegment::slack(ray, surface);
+            let t = t.max(0.0)
+                + MediumSegment::slack(ray, surface)
+                + MediumSegment::rounding_room(ray, t);
             f32::from_bits(t.to_bits() + 1)
         }
         _ => f32::INFINITY,

@@ -64,7 +64,7 @@ impl MediumSegment {
     /// (closer than twice the origin's depth,
     /// [`SurfaceStart::clearly_ahead`]), the point is kept only if its `f32`
     /// rounding lies strictly on the medium's side, else moved to the
-    /// nearest representable point there ([`Geometry::onto_ray_side`]; the
+    /// nearest representable point there ([`Geometry::onto_side`]; the
     /// traced ray's origin if that fails): a vertex on the plane or past it
     /// would trace its rays in the wrong medium.
     #[inline]
@@ -85,10 +85,19 @@ impl MediumSegment {
     fn kept(&self, geometry: &Geometry, t: f32, q: Vec3) -> Vec3 {
         match &self.surface {
             Some(s) if !s.clearly_ahead(t) => geometry
-                .onto_ray_side(s, self.ray.d, q)
+                .onto_side(s.prim, self.ray.d, q)
                 .unwrap_or(self.origin),
             _ => q,
         }
+    }
+
+    /// How far past a collision at `t` on `ray` a query must look to find a
+    /// face the collision point's coordinates could round onto: 4 ulps of
+    /// the point's largest coordinate, over a cosine of 1/64 (faces within
+    /// 89 degrees of the ray), bounded by `(|o| + t) 2^-16`.
+    #[inline]
+    pub fn rounding_room(ray: &Ray, t: f32) -> f32 {
+        (ray.o.abs().max_element() + t) * (1.0 / 65536.0)
     }
 
     /// The largest amount by which [`MediumSegment::t_end`] can exceed the

@@ -506,7 +506,14 @@ fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
                         throughput: path,
                         hero,
                     });
-                    let p = seg.point(&scene.geometry, t);
+                    let mut p = seg.point(&scene.geometry, t);
+                    // Before the face the segment ends on, if the query saw
+                    // it (the flight-first query looks a rounding's room
+                    // past the collision).
+                    if let Some(h) = &hit {
+                        let end = MediumSegment::new(&ray, left, h.t, || Some(h.ng)).t_end;
+                        p = scene.geometry.kept_before(h.prim, h.ng, ray.d, end - t, p);
+                    }
                     let phase = m.phase();
                     let d_in = ray.d;
                     let eval = |d| {
