@@ -400,32 +400,32 @@ irradiance = 1.0
     )
 }
 
+/// Asserts that the scene `scene(integrator)` renders `truth` in every
+/// pixel with the ray marcher (deterministic, and exact for constant
+/// coefficients to f32 roundings: 1e-4 relative) and on average with volpath
+/// at 4096 spp (its camera rays' absorption is sampled: within 4 standard
+/// errors).
+fn marcher_and_path_tracer_match(scene: impl Fn(&str) -> String, truth: f64) {
+    let (_, out) = common::render_str(&scene("raymarch"), &Overrides::default());
+    for p in &out.image.mean {
+        let rel = (p[0] as f64 - truth).abs() / truth;
+        assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
+    }
+    let (mean, se) = image_mean(&scene("volpath").replace("spp = 4\n", "spp = 4096\n"));
+    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
+    assert!(
+        (mean - truth).abs() <= 4.0 * se,
+        "volpath: {mean} +- {se} against {truth}"
+    );
+}
+
 #[test]
 fn shadow_rays_leaving_a_floor_in_a_dense_layer_far_from_the_origin_see_all_of_it() {
     let sigma_a = 300.0f32;
     let h = (1000.002f32 - 1000.0f32) as f64;
     let cos = 3f64.sqrt() / 2.0;
     let truth = 0.5 / std::f64::consts::PI * cos * (-(sigma_a as f64) * h * 2.0 / cos).exp();
-    // The ray marcher: deterministic, and exact here (constant
-    // coefficients), to f32 roundings.
-    let (_, out) = common::render_str(
-        &floor_under_an_absorbing_layer(sigma_a, "raymarch"),
-        &Overrides::default(),
-    );
-    for p in &out.image.mean {
-        let rel = (p[0] as f64 - truth).abs() / truth;
-        assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
-    }
-    // The path tracer: the camera ray's absorption is sampled (analog free
-    // flights), the shadow ray's is the closed form.
-    let (mean, se) = image_mean(
-        &floor_under_an_absorbing_layer(sigma_a, "volpath").replace("spp = 4\n", "spp = 4096\n"),
-    );
-    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
-    assert!(
-        (mean - truth).abs() <= 4.0 * se,
-        "volpath: {mean} +- {se} against {truth}"
-    );
+    marcher_and_path_tracer_match(|i| floor_under_an_absorbing_layer(sigma_a, i), truth);
 }
 
 #[test]
@@ -457,17 +457,47 @@ fn shadow_rays_from_a_floor_in_a_dense_layer_to_a_point_light_in_it_see_all_of_i
     let h = (1000.002f32 - 1000.0f32) as f64;
     let sigma = sigma_a as f64;
     let truth = 0.5 / std::f64::consts::PI * (dy / r) / (r * r) * (-sigma * (r + h)).exp();
-    let (_, out) = common::render_str(&view("raymarch"), &Overrides::default());
-    for p in &out.image.mean {
-        let rel = (p[0] as f64 - truth).abs() / truth;
-        assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
-    }
-    let (mean, se) = image_mean(&view("volpath").replace("spp = 4\n", "spp = 4096\n"));
-    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
-    assert!(
-        (mean - truth).abs() <= 4.0 * se,
-        "volpath: {mean} +- {se} against {truth}"
-    );
+    marcher_and_path_tracer_match(view, truth);
+}
+
+#[test]
+fn collisions_next_to_the_far_face_of_a_thin_dense_layer_stay_inside_it() {
+    // A homogeneous layer 2e-3 thick at y = 1000 (f32 spacing 6.1e-5 there),
+    // sigma_t 1000, albedo 0.9, a directional light: collisions within
+    // half an ulp of the bottom face used to round onto or past it, and
+    // their paths went on in a phantom of the layer below it; their rays then
+    // crossed the face from the wrong side (460 medium mismatches in this
+    // render; the image -1.08% +- 0.17% against the layer at the origin on
+    // 400000 paths). Collisions are now kept before the face the segment
+    // ends on.
+    let text = r#"
+[render]
+width = 8
+height = 8
+spp = 256
+max_depth = 8
+seed = 1
+[camera]
+type = "orthographic"
+from = [0.0, 1004.330127, 2.5]
+at = [0.0, 1000.0, 0.0]
+width = 1.0
+[media.layer]
+type = "homogeneous"
+sigma_a = 100.0
+sigma_s = 900.0
+phase = { type = "hg", g = 0.0 }
+[[meshes]]
+shape = { type = "box", min = [-500.0, 999.998, -500.0], max = [500.0, 1000.0, 500.0] }
+material = "null"
+interior = "layer"
+[[lights]]
+type = "directional"
+direction = [0.5, -0.8660254037844386, 0.0]
+irradiance = 1.0
+"#;
+    let (_, out) = common::render_str(text, &Overrides::default());
+    assert_eq!(out.counters.medium_mismatches, 0);
 }
 
 #[test]
