@@ -218,6 +218,9 @@ fn pixel_command(scene: &Scene, x: u32, y: u32) -> Result<()> {
         px.nonfinite(),
         counters.rays as f64 / counters.paths.max(1) as f64
     );
+    for w in render::counter_warnings(&counters) {
+        eprintln!("{w}");
+    }
     Ok(())
 }
 

@@ -264,26 +264,9 @@ pub fn summary(scene: &Scene, out: &RenderOutput) -> String {
             out.overflow_pixels
         ));
     }
-    if c.stuck_paths > 0 {
-        s.push_str(&format!(
-            "\nwarning: {} paths were abandoned after {} null-interface crossings in a row \
-             (overlapping or degenerate medium boundaries?)",
-            c.stuck_paths,
-            crate::integrator::volpath::MAX_NULL_CROSSINGS
-        ));
-    }
-    if c.medium_mismatches > 0 {
-        s.push_str(&format!(
-            "\nwarning: {} medium-interface crossings found the ray in a medium other than the one \
-             declared on the side it came from: the scene's interior/exterior declarations \
-             contradict each other (media boxes sharing a face? a nested boundary without its \
-             exterior? an orthographic camera plane across a boundary?), so the image is wrong \
-             where those rays go",
-            c.medium_mismatches
-        ));
-    }
-    if c.depth_capped_paths > 0 {
-        s.push_str(&format!("\nwarning: {} paths were cut at the hard cap of {} scattering events (biased; an albedo-1 scene?)", c.depth_capped_paths, crate::integrator::volpath::MAX_PATH_DEPTH));
+    for w in counter_warnings(c) {
+        s.push('\n');
+        s.push_str(&w);
     }
     for (name, m) in scene.medium_names.iter().zip(&c.media) {
         s.push_str(&medium_line(name, m, paths));
@@ -292,6 +275,36 @@ pub fn summary(scene: &Scene, out: &RenderOutput) -> String {
         s.push_str(&format!("\n{}", e.summary_line()));
     }
     s
+}
+
+/// The warnings a render's counters call for (paths abandoned between
+/// interfaces, medium-declaration contradictions, paths cut at the depth
+/// cap), one line each starting with `warning: `; shared by the summary and
+/// `--pixel`.
+pub fn counter_warnings(c: &crate::integrator::Counters) -> Vec<String> {
+    let mut out = Vec::new();
+    if c.stuck_paths > 0 {
+        out.push(format!(
+            "warning: {} paths were abandoned after {} null-interface crossings in a row \
+             (overlapping or degenerate medium boundaries?)",
+            c.stuck_paths,
+            crate::integrator::volpath::MAX_NULL_CROSSINGS
+        ));
+    }
+    if c.medium_mismatches > 0 {
+        out.push(format!(
+            "warning: {} medium-interface crossings found the ray in a medium other than the one \
+             declared on the side it came from: the scene's interior/exterior declarations \
+             contradict each other (media boxes sharing a face? a nested boundary without its \
+             exterior? an orthographic camera plane across a boundary?), so the image is wrong \
+             where those rays go",
+            c.medium_mismatches
+        ));
+    }
+    if c.depth_capped_paths > 0 {
+        out.push(format!("warning: {} paths were cut at the hard cap of {} scattering events (biased; an albedo-1 scene?)", c.depth_capped_paths, crate::integrator::volpath::MAX_PATH_DEPTH));
+    }
+    out
 }
 
 /// One medium's line of the summary.

@@ -1728,6 +1728,65 @@ fn a_missing_or_unreadable_scene_file_is_named() {
     }
 }
 
+/// `--pixel` reports what the counters found, as a full render's summary
+/// does (it printed nothing; the full render warned).
+#[test]
+fn pixel_mode_prints_the_medium_mismatch_warning() {
+    let dir = folder("hostile_pixel_mismatch");
+    let scene = dir.join("scene.toml");
+    // Two media boxes sharing the face x = 1 (each declares vacuum
+    // outside it): a ray crossing that face is in `a` where `b`'s side of
+    // it says vacuum, or the other way round.
+    std::fs::write(
+        &scene,
+        r#"
+[render]
+width = 4
+height = 4
+spp = 16
+max_depth = 0
+[camera]
+type = "orthographic"
+from = [-5.0, 0.0, 0.0]
+at = [0.0, 0.0, 0.0]
+width = 0.5
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+[media.a]
+type = "homogeneous"
+sigma_a = 0.5
+[media.b]
+type = "homogeneous"
+sigma_a = 2.0
+[[meshes]]
+shape = { type = "box", min = [0.0, -10.0, -10.0], max = [1.0, 10.0, 10.0] }
+material = "null"
+interior = "a"
+[[meshes]]
+shape = { type = "box", min = [1.0, -10.0, -10.0], max = [2.0, 10.0, 10.0] }
+material = "null"
+interior = "b"
+[[meshes]]
+shape = { type = "quad", corner = [3.0, -20.0, -20.0], u = [0.0, 0.0, 40.0], v = [0.0, 40.0, 0.0] }
+material = "lamp"
+"#,
+    )
+    .unwrap();
+    let out = voltrace(&[
+        "render".as_ref(),
+        scene.as_os_str(),
+        "--pixel".as_ref(),
+        "2,2".as_ref(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("medium-interface crossings found the ray in a medium other than"),
+        "{stderr}"
+    );
+}
+
 /// Command-line values are checked as flags: the error names the flag and
 /// its value, not the scene file.
 #[test]
