@@ -72,6 +72,16 @@ irradiance = 1.0
     )
 }
 
+/// Asserts that `(mean, se)` resolves `truth` (a standard error below
+/// `max_rel_se` of it) and lies within 4 standard errors of it.
+fn assert_within_4_se(label: &str, (mean, se): (f64, f64), truth: f64, max_rel_se: f64) {
+    assert!(se > 0.0 && se < max_rel_se * truth, "{label}: se {se}");
+    assert!(
+        (mean - truth).abs() <= 4.0 * se,
+        "{label}: {mean} +- {se} against {truth}"
+    );
+}
+
 /// Mean over the image's pixels of channel 0 and its standard error.
 fn image_mean(text: &str) -> (f64, f64) {
     let (_, out) = common::render_str(text, &Overrides::default());
@@ -91,12 +101,7 @@ fn a_slab_with_a_mean_free_path_of_1e_14_obeys_seeliger() {
          bounds = { min = [-500.0, -1000.0, -500.0], max = [500.0, 0.0, 500.0] }\n\
          sigma_t = 3.0",
     ] {
-        let (mean, se) = image_mean(&slab(medium));
-        assert!(se > 0.0 && se < 0.02 * truth, "{medium}: se {se}");
-        assert!(
-            (mean - truth).abs() <= 4.0 * se,
-            "{medium}: {mean} +- {se} against Seeliger's {truth}"
-        );
+        assert_within_4_se(medium, image_mean(&slab(medium)), truth, 0.02);
     }
 }
 
@@ -302,11 +307,11 @@ fn a_slab_one_mean_free_path_per_1000_f32_ulps_deep_obeys_seeliger() {
         (het, "nee_mis = \"null-scattering\"\n"),
     ] {
         let text = slab_at_1000(medium).replace("[render]\n", &format!("[render]\n{render}"));
-        let (mean, se) = image_mean(&text);
-        assert!(se > 0.0 && se < 0.02 * truth, "{medium} {render}: se {se}");
-        assert!(
-            (mean - truth).abs() <= 4.0 * se,
-            "{medium} {render}: {mean} +- {se} against Seeliger's {truth}"
+        assert_within_4_se(
+            &format!("{medium} {render}"),
+            image_mean(&text),
+            truth,
+            0.02,
         );
     }
 }
@@ -351,12 +356,7 @@ radiance = 1.0
 "#
     );
     let truth = (-sigma * 2f64.sqrt() * 1e-3).exp() * (sigma * w).sinh() / (sigma * w);
-    let (mean, se) = image_mean(&text);
-    assert!(se > 0.0 && se < 0.01 * truth, "se {se}");
-    assert!(
-        (mean - truth).abs() <= 4.0 * se,
-        "{mean} +- {se} against {truth}"
-    );
+    assert_within_4_se("box edge", image_mean(&text), truth, 0.01);
 }
 
 /// A diffuse floor at y = 1000 under an absorbing layer `h` thick, seen by an
@@ -411,12 +411,8 @@ fn marcher_and_path_tracer_match(scene: impl Fn(&str) -> String, truth: f64) {
         let rel = (p[0] as f64 - truth).abs() / truth;
         assert!(rel < 1e-4, "raymarch: {} against {truth}", p[0]);
     }
-    let (mean, se) = image_mean(&scene("volpath").replace("spp = 4\n", "spp = 4096\n"));
-    assert!(se > 0.0 && se < 0.02 * truth, "se {se}");
-    assert!(
-        (mean - truth).abs() <= 4.0 * se,
-        "volpath: {mean} +- {se} against {truth}"
-    );
+    let volpath = image_mean(&scene("volpath").replace("spp = 4\n", "spp = 4096\n"));
+    assert_within_4_se("volpath", volpath, truth, 0.02);
 }
 
 #[test]

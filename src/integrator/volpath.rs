@@ -511,7 +511,12 @@ fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
                     // it (the flight-first query looks a rounding's room
                     // past the collision).
                     if let Some(h) = &hit {
-                        let end = MediumSegment::new(&ray, left, h.t, || Some(h.ng)).t_end;
+                        // `seg` ends at this hit when it was queried first.
+                        let end = if full_query {
+                            seg.t_end
+                        } else {
+                            MediumSegment::new(&ray, left, h.t, || Some(h.ng)).t_end
+                        };
                         p = scene.geometry.kept_before(h.prim, h.ng, ray.d, end - t, p);
                     }
                     let phase = m.phase();
