@@ -17,9 +17,15 @@ use crate::sampling::Sampler;
 
 /// Transmittance `exp(-sigma_t (t_max - t_min))` per channel. `t_max` may be
 /// infinite: 1 for a zero coefficient, 0 otherwise. Zero variance, no lookups.
+///
+/// A grey medium (one `sigma_t` in every channel) takes one `exp`, the same
+/// value each channel would get.
 pub fn transmittance(h: &Homogeneous, t_min: f32, t_max: f32) -> Rgb {
     let len = (t_max - t_min).max(0.0);
     let s = h.sigma_t();
+    if s.x == s.y && s.y == s.z {
+        return Rgb::splat((-tau_of(s.x, len)).exp());
+    }
     Rgb::new(
         (-tau_of(s.x, len)).exp(),
         (-tau_of(s.y, len)).exp(),
