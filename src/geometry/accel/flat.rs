@@ -228,18 +228,42 @@ struct PackEdges {
     on_edge: u32,
 }
 
+/// A ray's constants for [`PackEdges`]: the shear factors and the origin's
+/// coordinates along the shear's axes, each in every lane. Built once per
+/// ray (at the first pack with a lane ahead), not per pack.
+struct PackShear {
+    axes: [usize; 3],
+    fx: f32x8,
+    fy: f32x8,
+    ox: f32x8,
+    oy: f32x8,
+    oz: f32x8,
+}
+
+impl PackShear {
+    #[inline(always)]
+    fn new(shear: &Shear) -> Self {
+        let [kx, ky, kz] = shear.axes;
+        Self {
+            axes: shear.axes,
+            fx: f32x8::splat(shear.shear[0]),
+            fy: f32x8::splat(shear.shear[1]),
+            ox: f32x8::splat(shear.o[kx]),
+            oy: f32x8::splat(shear.o[ky]),
+            oz: f32x8::splat(shear.o[kz]),
+        }
+    }
+}
+
 impl PackEdges {
     /// The edge functions of the lanes of `pack`, reporting only lanes of
     /// `ahead`.
     #[inline(always)]
-    fn new(shear: &Shear, pack: &TrianglePack, ahead: u32) -> Self {
-        let [kx, ky, kz] = shear.axes;
-        let (fx, fy) = (f32x8::splat(shear.shear[0]), f32x8::splat(shear.shear[1]));
-        let (ox, oy, oz) = (
-            f32x8::splat(shear.o[kx]),
-            f32x8::splat(shear.o[ky]),
-            f32x8::splat(shear.o[kz]),
-        );
+    fn new(s: &PackShear, pack: &TrianglePack, ahead: u32) -> Self {
+        let [kx, ky, kz] = s.axes;
+        let PackShear {
+            fx, fy, ox, oy, oz, ..
+        } = *s;
         // Vertex i, sheared: (x - ox) - fx (z - oz), (y - oy) - fy (z - oz).
         let sheared = |i: usize| {
             let v = &pack.v[i];
@@ -330,14 +354,18 @@ impl Accel {
         // the plane distance); the shear (two divisions) waits for a pack
         // with a plane ahead.
         let planes = RayPlanes::new(ray, limit);
-        let mut shear: Option<Shear> = None;
+        let mut shear: Option<(Shear, PackShear)> = None;
         for (p, pack) in packs.iter().enumerate() {
             let ahead = pack_ahead(&planes, pack);
             if ahead == 0 {
                 continue;
             }
-            let shear = shear.get_or_insert_with(|| Shear::new(ray));
-            let edges = PackEdges::new(shear, pack, ahead);
+            let (shear, wide) = shear.get_or_insert_with(|| {
+                let shear = Shear::new(ray);
+                let wide = PackShear::new(&shear);
+                (shear, wide)
+            });
+            let edges = PackEdges::new(wide, pack, ahead);
             for l in lanes_of(edges.inside | edges.on_edge) {
                 if let Some(hit) = self.lane_hit(shear, pack, &edges, p, l, t_min, limit) {
                     limit = on_hit(self.prims[p * LANES + l], hit)?;
