@@ -199,13 +199,17 @@ impl RayPlanes {
 fn pack_ahead(r: &RayPlanes, pack: &TrianglePack) -> u32 {
     let n = &pack.n;
     let n_abs = n.map(f32x8::abs);
-    let dot = |a: &[f32x8; 3], b: &[f32x8; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    // Fused multiply-adds where the target has them: one rounding where the
+    // bounds above allow two, so the bounds hold either way (and the cull
+    // only decides which lanes the exact test sees, never its numbers).
+    let dot = |a: &[f32x8; 3], b: &[f32x8; 3]| a[2].mul_add(b[2], a[1].mul_add(b[1], a[0] * b[0]));
     let num = pack.offset - dot(n, &r.o);
     let tiny = f32x8::splat(f32::MIN_POSITIVE);
-    let err_num = (pack.offset_bound + dot(&n_abs, &r.o_abs) + num.abs()) * PLANE_BOUND + tiny;
+    let bound = f32x8::splat(PLANE_BOUND);
+    let err_num = (pack.offset_bound + dot(&n_abs, &r.o_abs) + num.abs()).mul_add(bound, tiny);
     let den = dot(n, &r.d);
     let den_abs = den.abs();
-    let err_den = dot(&n_abs, &r.d_abs) * PLANE_BOUND + tiny;
+    let err_den = dot(&n_abs, &r.d_abs).mul_add(bound, tiny);
     let num_signed = num.flip_signs(den);
     let sure = den_abs.cmp_gt(err_den);
     let behind = num_signed.cmp_lt(-err_num);
