@@ -620,16 +620,28 @@ fn obj_errors_are_clear() {
         "{e}"
     );
 
+    // tobj says what is wrong, not where: the line is found by
+    // `first_bad_line` and given as `file:line:`.
     let cases = [
         (
             "bad_number.obj",
             "v 0 0 zero\nv 1 0 0\nv 0 1 0\nf 1 2 3\n",
-            "invalid OBJ",
+            "bad_number.obj:1: invalid OBJ",
         ),
         (
             "bad_index.obj",
-            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n",
-            "invalid OBJ",
+            "# a triangle\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n",
+            "bad_index.obj:6: invalid OBJ file: face vertex index out of bounds: vertex index 9",
+        ),
+        (
+            "bad_relative.obj",
+            "v 0 0 0\nv 1 0 0\nf -1 -2 -3\nv 0 1 0\n",
+            "bad_relative.obj:3: invalid OBJ",
+        ),
+        (
+            "continued.obj",
+            "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 \\\n 2 4\n",
+            "continued.obj:4: invalid OBJ",
         ),
         (
             "no_faces.obj",

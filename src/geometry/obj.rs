@@ -37,7 +37,13 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
     let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
         Err(tobj::LoadError::OpenFileFailed)
     })
-    .map_err(|e| format!("{}: invalid OBJ file: {e}", path.display()))?;
+    .map_err(|e| match first_bad_line(bytes) {
+        Some((line, problem)) => format!(
+            "{}:{line}: invalid OBJ file: {e}: {problem}",
+            path.display()
+        ),
+        None => format!("{}: invalid OBJ file: {e}", path.display()),
+    })?;
     let mut meshes = Vec::new();
     for (k, model) in models.into_iter().enumerate() {
         let m = &model.mesh;
@@ -86,6 +92,106 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
         ));
     }
     Ok(meshes)
+}
+
+/// The first line of an OBJ file that tobj refuses, for its error message
+/// (tobj reports what is wrong, not where): `(line number, 1-based; what is
+/// wrong with it)`. Checks the records a mesh needs: `v` and `vn` lines with
+/// three numbers, `vt` with one to three, `f` lines with at least three
+/// corners `v`, `v/vt`, `v//vn` or `v/vt/vn` whose indices are nonzero
+/// integers within range: a positive index at most the number of such
+/// records in the whole file (tobj resolves them when an object ends, so a
+/// face may name a vertex defined after it), a negative one counting back
+/// from the last record before the line (tobj resolves those at once). Lines
+/// continued with a trailing backslash are joined first, as tobj joins them.
+/// `None` if every line passes: the error is reported without a line then
+/// (no line is ever named that is not wrong).
+fn first_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
+    let text = String::from_utf8_lossy(bytes);
+    let total = |kind: &str| {
+        text.lines()
+            .filter(|l| l.split_whitespace().next() == Some(kind))
+            .count() as i64
+    };
+    let totals = [total("v"), total("vt"), total("vn")];
+    let (mut nv, mut nvt, mut nvn) = (0i64, 0i64, 0i64);
+    let mut joined = String::new();
+    let mut start = 0usize;
+    for (i, raw) in text.lines().enumerate() {
+        if joined.is_empty() {
+            start = i + 1;
+        }
+        if let Some(head) = raw.strip_suffix('\\') {
+            joined.push_str(head);
+            joined.push(' ');
+            continue;
+        }
+        joined.push_str(raw);
+        let line = std::mem::take(&mut joined);
+        let record = line.split('#').next().unwrap_or("");
+        let mut words = record.split_whitespace();
+        let Some(kind) = words.next() else {
+            continue;
+        };
+        let words: Vec<&str> = words.collect();
+        let numbers = |min: usize, max: usize| -> Result<(), String> {
+            if words.len() < min {
+                return Err(format!("`{kind}` needs {min} numbers, has {}", words.len()));
+            }
+            match words.iter().take(max).find(|w| w.parse::<f32>().is_err()) {
+                Some(w) => Err(format!("`{w}` is not a number")),
+                None => Ok(()),
+            }
+        };
+        let checked = match kind {
+            "v" => numbers(3, 3).map(|()| nv += 1),
+            "vt" => numbers(1, 3).map(|()| nvt += 1),
+            "vn" => numbers(3, 3).map(|()| nvn += 1),
+            "f" if words.len() < 3 => Err(format!("a face needs 3 corners, has {}", words.len())),
+            "f" => words.iter().try_for_each(|corner| {
+                let kinds = [
+                    ("vertex", nv, totals[0]),
+                    ("texture coordinate", nvt, totals[1]),
+                    ("normal", nvn, totals[2]),
+                ];
+                let parts: Vec<&str> = corner.split('/').collect();
+                if parts.len() > 3 || parts[0].is_empty() {
+                    return Err(format!("`{corner}` is not a face corner"));
+                }
+                parts
+                    .iter()
+                    .zip(kinds)
+                    .try_for_each(|(part, (what, before, in_file))| {
+                        if part.is_empty() {
+                            return Ok(());
+                        }
+                        let index: i64 = part
+                            .parse()
+                            .map_err(|_| format!("`{part}` in `{corner}` is not an index"))?;
+                        if index == 0 {
+                            Err(format!("{what} index 0 in `{corner}` (indices start at 1)"))
+                        } else if index > in_file {
+                            Err(format!(
+                                "{what} index {index} in `{corner}` is out of range \
+                                 (the file defines {in_file})"
+                            ))
+                        } else if index < 0 && before + 1 + index < 1 {
+                            Err(format!(
+                                "{what} index {index} in `{corner}` is out of range \
+                                 ({before} defined before this line)"
+                            ))
+                        } else {
+                            Ok(())
+                        }
+                    })
+            }),
+            _ => Ok(()),
+        };
+        if let Err(problem) = checked {
+            return Some((start, problem));
+        }
+    }
+    None
 }
 
 /// Writes `mesh` as a one-object OBJ file (`o`, `v`, optional `vn`, and `f`
