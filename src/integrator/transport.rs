@@ -63,15 +63,16 @@ impl<F: FnMut(u32, &Ray, f32, &mut Counters) -> Rgb> ShadowSegments for F {
     }
 }
 
-/// Below this running transmittance (its largest channel), a Monte Carlo
+/// Below this running transmittance (its largest channel in magnitude), a Monte Carlo
 /// shadow ray plays Russian roulette past each null interface, before a
 /// further medium segment or traversal ([`shadow_roulette`]).
 pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 
 /// Unbiased Russian roulette on a shadow ray's running transmittance `tr`
-/// with the uniform number `u`: if `m = max(tr) < SHADOW_ROULETTE_BELOW`, the
+/// with the uniform number `u`: if `m = max |tr| < SHADOW_ROULETTE_BELOW`
+/// (magnitudes: an unbiased estimate may be negative), the
 /// walk survives with probability `q = m / SHADOW_ROULETTE_BELOW` and goes
-/// on with `tr / q` (largest channel `SHADOW_ROULETTE_BELOW`), else it ends
+/// on with `tr / q` (largest magnitude `SHADOW_ROULETTE_BELOW`), else it ends
 /// with zero; `E[result] = q tr / q = tr`. Above the threshold `tr` is
 /// returned and `u` is not needed (the caller draws it only below).
 ///
@@ -85,12 +86,23 @@ pub const SHADOW_ROULETTE_BELOW: f32 = 0.05;
 /// threshold.
 #[inline]
 pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
-    let m = max_component(tr);
+    let m = max_component(tr.abs());
     if m.is_nan() || m >= SHADOW_ROULETTE_BELOW || m <= 0.0 {
         return tr;
     }
     let q = m / SHADOW_ROULETTE_BELOW;
     if u < q { tr / q } else { Rgb::ZERO }
+}
+
+/// Whether a running transmittance estimate is exactly zero in every
+/// channel, the one case in which a shadow walk may stop early. Unbiased
+/// estimators may be negative (unbiased ray marching, MEDIA.md); stopping
+/// on `max <= 0` set those to zero and biased the mean upwards (a wall of
+/// optical depth 1 under a 50-unit shadow ray read +50%, of depth 4 ten
+/// times too bright: hostile round 4). NaN is not zero.
+#[inline]
+fn is_zero(tr: Rgb) -> bool {
+    tr == Rgb::ZERO
 }
 
 /// Walks from `origin` along unit `d` to `end`, starting in medium `medium`,
@@ -161,7 +173,7 @@ pub fn walk_segments(
                 // The first interface is beyond `s`: the transmittance is at
                 // most DEEP_START_BOUND. Roulette before the traversal.
                 let kept = segments.before_crossing(Rgb::splat(DEEP_START_BOUND));
-                if max_component(kept) <= 0.0 {
+                if is_zero(kept) {
                     return Rgb::ZERO;
                 }
                 weight = kept.x / DEEP_START_BOUND;
@@ -257,7 +269,7 @@ fn walk_gathered<S: ShadowSegments>(
                 _ => (Ray::new(ray.at(start), d), stop - start),
             };
             tr *= segments.segment(m, &seg_ray, length, counters);
-            if max_component(tr) <= 0.0 {
+            if is_zero(tr) {
                 return Some(Rgb::ZERO);
             }
         }
@@ -280,7 +292,7 @@ fn walk_gathered<S: ShadowSegments>(
         start = c.t;
         if medium.is_some() {
             tr = segments.before_crossing(tr);
-            if max_component(tr) <= 0.0 {
+            if is_zero(tr) {
                 return Some(Rgb::ZERO);
             }
         }
@@ -345,7 +357,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         };
         if i > 0 && !surface_end {
             tr = segments.before_crossing(tr);
-            if max_component(tr) <= 0.0 {
+            if is_zero(tr) {
                 return Rgb::ZERO;
             }
         }
@@ -358,7 +370,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
                 None => end_plane(scene, end, d),
             });
             tr *= segments.segment(m, &seg.ray, seg.t_end, counters);
-            if max_component(tr) <= 0.0 {
+            if is_zero(tr) {
                 return Rgb::ZERO;
             }
         }
@@ -379,7 +391,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         // boundary) now plays the roulette too; unbiased either way.
         if surface_end && i + 1 < 256 {
             tr = segments.before_crossing(tr);
-            if max_component(tr) <= 0.0 {
+            if is_zero(tr) {
                 return Rgb::ZERO;
             }
         }
@@ -453,7 +465,7 @@ impl ShadowSegments for MonteCarloSegments<'_> {
 
     #[inline]
     fn before_crossing(&mut self, tr: Rgb) -> Rgb {
-        if max_component(tr) < SHADOW_ROULETTE_BELOW {
+        if max_component(tr.abs()) < SHADOW_ROULETTE_BELOW {
             shadow_roulette(tr, self.sampler.next_f32())
         } else {
             tr
@@ -544,7 +556,7 @@ pub fn direct_light(
         sampler,
         counters,
     );
-    if max_component(tr) <= 0.0 {
+    if is_zero(tr) {
         return Rgb::ZERO;
     }
     let light_pdf = select_pdf * ls.pdf;
