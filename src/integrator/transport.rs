@@ -97,9 +97,9 @@ pub fn shadow_roulette(tr: Rgb, u: f32) -> Rgb {
 /// Whether a running transmittance estimate is exactly zero in every
 /// channel, the one case in which a shadow walk may stop early. Unbiased
 /// estimators may be negative (unbiased ray marching, MEDIA.md); stopping
-/// on `max <= 0` set those to zero and biased the mean upwards (a wall of
-/// optical depth 1 under a 50-unit shadow ray read +50%, of depth 4 ten
-/// times too bright: hostile round 4). NaN is not zero.
+/// on `max <= 0` set those to zero and biased the mean upwards (a thin wall
+/// of optical depth 0.5 across a 50-unit shadow ray read +50%, of depth 2
+/// ten times too bright: hostile round 4). NaN is not zero.
 #[inline]
 fn is_zero(tr: Rgb) -> bool {
     tr == Rgb::ZERO
