@@ -208,3 +208,91 @@ fn the_shipped_scenes_declare_their_media_consistently() {
     }
     assert!(checked >= 10, "{checked} scenes");
 }
+
+/// Shadow rays from inside a medium box leaving exactly through its edges
+/// (hostile round 4): the two faces' crossings of one exit can round to
+/// `t` one ulp apart, and the second was counted as an exit from a medium
+/// the ray had already left (a false warning; the image was unchanged).
+#[test]
+fn shadow_rays_through_a_box_edge_are_one_crossing() {
+    use voltrace::integrator::Counters;
+    use voltrace::integrator::transport::{ShadowEnd, shadow_transmittance, walk_one_by_one};
+    use voltrace::math::Vec3;
+    use voltrace::sampling::Sampler;
+    let text = r#"
+[render]
+width = 4
+height = 4
+spp = 1
+[camera]
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+[media.fog]
+type = "homogeneous"
+sigma_a = 0.1
+sigma_s = 0.1
+[[meshes]]
+shape = { type = "box", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }
+material = "null"
+interior = "fog"
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#;
+    let scene = common::scene_from_str(text, &Overrides::default());
+    let mut counters = Counters::new(scene.media.len());
+    let mut sampler = Sampler::from_seed(3);
+    let (mut split, mut split_one_by_one) = (0, 0);
+    let mut rng = Sampler::from_seed(4);
+    for i in 0..20_000 {
+        // An origin inside, a point on one of the box's twelve edges.
+        let o = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 1.6 - 0.8;
+        let s = rng.next_f32() * 2.0 - 1.0;
+        let (a, b) = (
+            if i % 2 == 0 { 1.0 } else { -1.0 },
+            if (i / 2) % 2 == 0 { 1.0 } else { -1.0 },
+        );
+        let edge = match (i / 4) % 3 {
+            0 => Vec3::new(s, a, b),
+            1 => Vec3::new(a, s, b),
+            _ => Vec3::new(a, b, s),
+        };
+        let d = (edge - o).normalize();
+        let before = counters.medium_mismatches;
+        let tr = shadow_transmittance(
+            &scene,
+            o,
+            d,
+            ShadowEnd::Distance(f32::INFINITY),
+            Some(0),
+            voltrace::estimator::TransmittanceEstimator::ClosedForm,
+            true,
+            &mut sampler,
+            &mut counters,
+        );
+        assert!(tr.x > 0.0);
+        split += (counters.medium_mismatches > before) as u32;
+        // The walk by one closest-hit query per interface (the path
+        // loop's way through interfaces): the second face is behind the
+        // spawned origin.
+        let before = counters.medium_mismatches;
+        let tr = walk_one_by_one(
+            &scene,
+            o,
+            d,
+            ShadowEnd::Distance(f32::INFINITY),
+            Some(0),
+            &mut counters,
+            &mut |_: u32, _: &voltrace::math::Ray, t: f32, _: &mut Counters| {
+                voltrace::math::Rgb::splat((-0.2 * t).exp())
+            },
+        );
+        assert!(tr.x > 0.0);
+        split_one_by_one += (counters.medium_mismatches > before) as u32;
+    }
+    assert_eq!(split, 0, "{split} of 20000 edge exits counted as two");
+    assert_eq!(
+        split_one_by_one, 0,
+        "{split_one_by_one} of 20000 edge exits counted as two, one query at a time"
+    );
+}

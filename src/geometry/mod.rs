@@ -216,6 +216,36 @@ impl Geometry {
         self.mesh_of[prim as usize]
     }
 
+    /// Whether the crossings of triangles `a` at `t_a` and then `b` at
+    /// `t_b >= t_a` of the ray from `o` along unit `d`, with no crossing
+    /// between, are one passage through a surface: the same mesh, and
+    /// either the same `t` (a ray through a shared edge), or the same side
+    /// crossed from (both exits or both entries) at `t` within `2^-20` of
+    /// the coordinates' scale (`|o|_inf + t_b`, about 16 f32 ulps of them).
+    ///
+    /// A closed mesh cannot be left twice without being entered between;
+    /// two exits that close together are one exit through an edge or a
+    /// vertex whose faces' distances rounded apart (one f32 ulp on a ray
+    /// aimed at a box's edge, about one ray in four: hostile round 4). The
+    /// bound is relative to the geometry, as every other bound here.
+    pub fn one_passage(
+        &self,
+        o: Vec3,
+        d: Vec3,
+        (a, t_a): (u32, f32),
+        (b, t_b): (u32, f32),
+    ) -> bool {
+        if self.mesh_of(a) != self.mesh_of(b) {
+            return false;
+        }
+        if t_a == t_b {
+            return true;
+        }
+        let facing = |p: u32| self.normal(p).dot(d) < 0.0;
+        facing(a) == facing(b)
+            && (t_b - t_a).abs() <= (o.abs().max_element() + t_b.abs()) * ONE_PASSAGE_BOUND
+    }
+
     /// The vertices of triangle `prim`.
     #[inline]
     pub fn triangle(&self, prim: u32) -> [Vec3; 3] {
@@ -610,6 +640,11 @@ pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
     let away = |q: f32, n: f32| off_tiny(if n == 0.0 { q } else { next_float(q, n) }, n);
     Vec3::new(away(moved.x, n.x), away(moved.y, n.y), away(moved.z, n.z))
 }
+
+/// `2^-20`: how close, relative to the coordinates, two crossings of one
+/// mesh from the same side must be to count as one passage
+/// ([`Geometry::one_passage`]).
+const ONE_PASSAGE_BOUND: f32 = 1.0 / (1u32 << 20) as f32;
 
 /// [`offset_ray_origin`] moves a ray's origin along its direction by at most
 /// this many times its distance off the surface.

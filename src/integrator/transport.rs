@@ -276,12 +276,16 @@ fn walk_gathered<S: ShadowSegments>(
         let Some(c) = crossings.get(i) else {
             break;
         };
-        // A second triangle of the same mesh crossed at the same `t` (a ray
-        // through a shared edge) is one crossing of that surface, not a
-        // contradiction of its declarations.
-        let repeat = i > 0
-            && crossings[i - 1].t == c.t
-            && scene.geometry.mesh_of(crossings[i - 1].prim) == scene.geometry.mesh_of(c.prim);
+        // A second triangle of the same mesh crossed at the same point (a
+        // ray through a shared edge or vertex, whose faces' `t` may round
+        // apart) is one crossing of that surface, not a contradiction of its
+        // declarations.
+        let repeat = i > 0 && {
+            let p = &crossings[i - 1];
+            scene
+                .geometry
+                .one_passage(ray.o, d, (p.prim, p.t), (c.prim, c.t))
+        };
         let mut ignored = 0;
         let mismatches = if repeat {
             &mut ignored
