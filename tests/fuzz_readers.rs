@@ -540,7 +540,15 @@ proptest! {
                 }
                 let _ = Geometry::new(&meshes);
             }
-            Err(e) => prop_assert!(e.starts_with("fuzzed.obj: "), "{e}"),
+            // `fuzzed.obj: ...`, or `fuzzed.obj:LINE: ...` where the line is known.
+            Err(e) => {
+                let rest = e.strip_prefix("fuzzed.obj:").unwrap_or("");
+                let after_line = rest.trim_start_matches(|c: char| c.is_ascii_digit());
+                prop_assert!(
+                    rest.starts_with(' ') || (after_line.len() < rest.len() && after_line.starts_with(": ")),
+                    "{e}"
+                );
+            }
         }
     }
 }

@@ -165,9 +165,13 @@ fn first_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
                         if part.is_empty() {
                             return Ok(());
                         }
-                        let index: i64 = part
-                            .parse()
-                            .map_err(|_| format!("`{part}` in `{corner}` is not an index"))?;
+                        let index: i64 = part.parse().map_err(|_| {
+                            if part == corner {
+                                format!("`{part}` is not an index")
+                            } else {
+                                format!("`{part}` in `{corner}` is not an index")
+                            }
+                        })?;
                         if index == 0 {
                             Err(format!("{what} index 0 in `{corner}` (indices start at 1)"))
                         } else if index > in_file {
