@@ -424,3 +424,48 @@ fn a_reference_file_of_the_wrong_size_names_reference_file() {
         "{e}"
     );
 }
+
+/// A study's fingerprints cover the files its scene reads (hostile round 5:
+/// they hashed the scene's TOML text alone, so after an edited mesh a rerun
+/// kept the old reference and every row: "0 renders measured").
+#[test]
+fn an_edited_asset_re_measures_the_study() {
+    let f = setup(
+        "edited-asset",
+        r#"
+title = "edited asset"
+scene = "tiny-scene.toml"
+[reference]
+type = "render"
+spp = 8
+[budget]
+spp = [2]
+repeats = 1
+[[configurations]]
+name = "ratio"
+transmittance = "ratio"
+"#,
+    );
+    let d = f.parent().unwrap();
+    // The tiny scene plus an opaque floor read from an OBJ file.
+    let floor =
+        |y: f32| format!("v -2 {y} -2\nv 2 {y} -2\nv 2 {y} 2\nv -2 {y} 2\nf 1 3 2\nf 1 4 3\n");
+    std::fs::write(d.join("floor.obj"), floor(-1.0)).unwrap();
+    let text = scene()
+        + "\n[materials.floor]\ntype = \"diffuse\"\nalbedo = 0.5\n\
+           [[meshes]]\nfile = \"floor.obj\"\nmaterial = \"floor\"\n";
+    std::fs::write(d.join("tiny-scene.toml"), text).unwrap();
+    let out = d.join("out");
+    let first = run_quiet(&f, &out);
+    assert_eq!((first.measured, first.skipped), (1, 0));
+    assert_eq!(run_quiet(&f, &out).skipped, 1, "unchanged: kept");
+    // The same scene text, the floor moved.
+    std::fs::write(d.join("floor.obj"), floor(-0.9)).unwrap();
+    let again = run_quiet(&f, &out);
+    assert_eq!(
+        (again.measured, again.skipped),
+        (1, 0),
+        "the floor moved: the reference and the row are measured again"
+    );
+    assert_ne!(again.rows[0].key, first.rows[0].key);
+}

@@ -33,6 +33,12 @@ pub struct Study {
     pub scene_file: PathBuf,
     /// The scene file's text.
     pub scene_text: String,
+    /// BLAKE3 of the built scene with the study's scene overrides
+    /// ([`crate::render::identity::scene_hash`]: geometry, materials,
+    /// lights, media, camera, so also every mesh and grid file the scene
+    /// reads), part of every fingerprint: an edited asset re-measures
+    /// everything, as `merge` and `--resume` refuse parts of another scene.
+    pub scene_hash: String,
 }
 
 pub(super) fn io(path: &Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
@@ -78,12 +84,16 @@ impl Study {
                 });
             }
         }
-        Ok(Study {
+        let mut study = Study {
             desc,
             file: path.to_path_buf(),
             scene_file,
             scene_text,
-        })
+            scene_hash: String::new(),
+        };
+        let base = study.scene(&EstimatorDesc::default(), "scene")?;
+        study.scene_hash = crate::render::identity::scene_hash(&base);
+        Ok(study)
     }
 
     /// The output folder: `out`, else the study's `output` key (relative to
@@ -111,11 +121,13 @@ impl Study {
         })
     }
 
-    /// Fingerprint of what every render depends on besides its configuration.
+    /// Fingerprint of what every render depends on besides its configuration
+    /// (the scene's text and its built hash, the shared settings).
     pub(crate) fn shared_key(&self) -> String {
         let d = &self.desc;
         let s = serde_json::json!({
             "scene": desc::fingerprint(&self.scene_text),
+            "scene_hash": self.scene_hash,
             "render": d.render,
             "scene_overrides": d.scene_overrides,
             "eps": d.metrics.relative_epsilon,
@@ -124,12 +136,13 @@ impl Study {
         desc::fingerprint(&s.to_string())
     }
 
-    /// Fingerprint of the reference: the scene, the shared render settings
+    /// Fingerprint of the reference: the scene (text and built hash), the shared render settings
     /// and the reference description (not the budget or metrics).
     pub(crate) fn reference_key(&self) -> String {
         let d = &self.desc;
         let s = serde_json::json!({
             "scene": desc::fingerprint(&self.scene_text),
+            "scene_hash": self.scene_hash,
             "render": d.render,
             "scene_overrides": d.scene_overrides,
             "reference": d.reference,
