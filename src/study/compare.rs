@@ -122,11 +122,39 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
             });
         }
     }
+    // An image with a `samples` layer and pixels without a sample (an
+    // interrupted render's unfinished tiles) would count those as measured
+    // zeros (hostile round 5: z = 48 against the complete render of which
+    // every finished tile was a bitwise copy).
+    for (path, img) in [(test, &t), (reference, &r)] {
+        let empty = img.samples.iter().filter(|&&n| n == 0).count();
+        if empty > 0 && empty < img.samples.len() {
+            let i = img.samples.iter().position(|&n| n == 0).unwrap_or(0);
+            let (x, y) = (i as u32 % img.width, i as u32 / img.width);
+            return Err(Error::File {
+                file: path.to_path_buf(),
+                message: format!(
+                    "{empty} of {} pixels have no samples (first ({x}, {y})): an interrupted or \
+                     partial render, whose unrendered pixels the metrics would count as zeros; \
+                     compare complete renders (resume it first)",
+                    img.samples.len()
+                ),
+            });
+        }
+    }
     let m = metrics::metrics(&t, &r, COMPARE_EPSILON).map_err(|message| Error::File {
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
     })?;
     println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
+    for (what, img) in [("test", &t), ("reference", &r)] {
+        let dropped: u64 = img.nonfinite.iter().map(|&n| n as u64).sum();
+        if dropped > 0 {
+            println!(
+                "note: the {what} image dropped {dropped} non-finite samples (its `nonfinite` layer)"
+            );
+        }
+    }
     if let Some(p) = error_image {
         write_error_image(p, &t, &r, COMPARE_EPSILON)?;
         println!("wrote {}", p.display());
@@ -174,5 +202,20 @@ mod tests {
             e.contains("cmp-nan.exr") && e.contains("pixel (1, 1)"),
             "{e}"
         );
+        // Pixels without samples in an image that has them (an interrupted
+        // render) are refused, not compared as zeros.
+        let mut partial = a.clone();
+        partial.samples = vec![4; 16];
+        partial.samples[6] = 0;
+        let ppart = dir.join("cmp-partial.exr");
+        output::write_exr(&ppart, &partial, &meta).unwrap();
+        let e = compare(&ppart, &pb, None).unwrap_err().to_string();
+        assert!(
+            e.contains("cmp-partial.exr") && e.contains("1 of 16 pixels") && e.contains("(2, 1)"),
+            "{e}"
+        );
+        partial.samples[6] = 4;
+        output::write_exr(&ppart, &partial, &meta).unwrap();
+        compare(&ppart, &pb, None).unwrap();
     }
 }
