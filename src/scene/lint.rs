@@ -13,9 +13,10 @@ use crate::material::Material;
 use crate::math::{Rgb, Vec2};
 use std::collections::BTreeSet;
 
-/// Camera rays per image axis cast to find out whether the camera sees
-/// anything (a grid of `n x n` pixel positions).
-const PROBE_RAYS_PER_AXIS: u32 = 16;
+/// Camera rays cast to find out whether the camera sees anything: a grid of
+/// pixel positions, at most 64 along an axis that leaves room for the other
+/// and one per pixel where the image is narrower ([`camera_sees_nothing`]).
+const PROBE_RAYS: u32 = 4096;
 
 /// The warnings of a built scene and its description, each naming a key.
 pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
@@ -127,12 +128,18 @@ fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
         return None;
     }
     let cam = &scene.camera;
-    let n = PROBE_RAYS_PER_AXIS;
-    for j in 0..n {
-        for i in 0..n {
+    // Up to 64 x 64 rays, and one per pixel along a thin image's long axis:
+    // a 4096 x 1 image probed on a 16 x 16 grid (rays 256 pixels apart)
+    // missed a box its middle pixels see and warned falsely (hostile round 5).
+    let (w, h) = (scene.settings.width.max(1), scene.settings.height.max(1));
+    let nx = w.min(64);
+    let ny = h.min(PROBE_RAYS / nx);
+    let nx = w.min(PROBE_RAYS / ny);
+    for j in 0..ny {
+        for i in 0..nx {
             let film = Vec2::new(
-                (i as f32 + 0.5) / n as f32 * cam.width as f32,
-                (j as f32 + 0.5) / n as f32 * cam.height as f32,
+                (i as f32 + 0.5) / nx as f32 * cam.width as f32,
+                (j as f32 + 0.5) / ny as f32 * cam.height as f32,
             );
             if scene
                 .geometry
@@ -143,13 +150,15 @@ fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
             }
         }
     }
+    let spacing = |n: u32, size: u32| size.div_ceil(n);
     Some(KeyError::new(
         "camera",
         "",
         format!(
-            "sees nothing: none of {} rays across the image meets a surface, \
-             and there is no environment light or medium around the camera",
-            n * n
+            "sees nothing: none of {nx} x {ny} rays across the image (one per {} x {} pixels) \
+             meets a surface, and there is no environment light or medium around the camera",
+            spacing(nx, w),
+            spacing(ny, h)
         ),
     ))
 }
@@ -208,5 +217,63 @@ fn dense_media_at_coarse_surfaces(scene: &Scene, out: &mut Vec<KeyError>) {
                 ),
             ));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::scene::{Overrides, build};
+    use std::path::Path;
+
+    fn warnings(text: &str) -> Vec<String> {
+        build::from_str(
+            text,
+            Path::new("."),
+            Path::new("t.toml"),
+            &Overrides::default(),
+        )
+        .unwrap()
+        .warnings
+    }
+
+    #[test]
+    fn a_thin_image_probes_every_pixel_of_its_long_axis() {
+        // A 4096 x 1 image whose middle pixel or two see a thin box: the
+        // 16 x 16 probe grid (rays 256 pixels apart) missed it and warned.
+        let scene = |w: u32, h: u32, x: f32| {
+            format!(
+                r#"
+[render]
+width = {w}
+height = {h}
+spp = 1
+[camera]
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+fov = 0.05
+[materials.m]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = {{ type = "box", min = [{lo}, -0.5, -0.5], max = [{hi}, 0.5, 0.5] }}
+material = "m"
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 3.0]
+intensity = 1.0
+"#,
+                lo = x - 0.002,
+                hi = x + 0.002
+            )
+        };
+        let sees_nothing = |text: &str| warnings(text).iter().any(|w| w.contains("sees nothing"));
+        assert!(!sees_nothing(&scene(4096, 1, 0.0)));
+        // Far out of view: warned, with the probe's spacing.
+        let far = warnings(&scene(4096, 1, 1e3));
+        assert!(
+            far.iter()
+                .any(|w| w.contains("sees nothing") && w.contains("4096 x 1 rays")),
+            "{far:?}"
+        );
     }
 }
