@@ -259,9 +259,8 @@ fn walk_gathered<S: ShadowSegments>(
         if let Some(m) = medium {
             let (seg_ray, length) = match surface {
                 Some(_) if i == 0 => {
-                    let seg = MediumSegment::new(&ray, surface, stop, || match crossings.first() {
-                        Some(c) => Some(scene.geometry.normal(c.prim)),
-                        None => end_plane(scene, end, d),
+                    let seg = MediumSegment::new(&ray, surface, stop, || {
+                        end_plane(scene, crossings.first().map(|c| c.prim), end, d)
                     });
                     (seg.ray, seg.t_end)
                 }
@@ -304,15 +303,17 @@ fn walk_gathered<S: ShadowSegments>(
     Some(tr)
 }
 
-/// The unit normal of the plane a shadow ray's last segment ends on, for
-/// [`MediumSegment::new`]: the light triangle's for an area light, the ray's
-/// direction for a point at a finite distance, `None` for an infinite ray.
+/// The unit normal of the plane a shadow ray's segment ends on, for
+/// [`MediumSegment::new`]: the next interface's (triangle `next`, if the
+/// segment ends on one), else the walk's end: the light triangle's for an
+/// area light, the ray's direction for a point at a finite distance, `None`
+/// for an infinite ray.
 #[inline]
-fn end_plane(scene: &Scene, end: ShadowEnd, d: Vec3) -> Option<Vec3> {
-    match end {
-        ShadowEnd::Surface(prim) => Some(scene.geometry.normal(prim)),
-        ShadowEnd::Distance(dist) if dist.is_finite() => Some(d),
-        ShadowEnd::Distance(_) => None,
+fn end_plane(scene: &Scene, next: Option<u32>, end: ShadowEnd, d: Vec3) -> Option<Vec3> {
+    match (next, end) {
+        (Some(prim), _) | (None, ShadowEnd::Surface(prim)) => Some(scene.geometry.normal(prim)),
+        (None, ShadowEnd::Distance(dist)) if dist.is_finite() => Some(d),
+        (None, ShadowEnd::Distance(_)) => None,
     }
 }
 
@@ -369,9 +370,8 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         let hit = scene.geometry.intersect_hit(&ray, 0.0, remaining);
         let seg_end = hit.map_or(remaining, |h| h.t);
         if let Some(m) = medium {
-            let seg = MediumSegment::new(&ray, start.surface, seg_end, || match hit {
-                Some(h) => Some(scene.geometry.normal(h.prim)),
-                None => end_plane(scene, end, d),
+            let seg = MediumSegment::new(&ray, start.surface, seg_end, || {
+                end_plane(scene, hit.map(|h| h.prim), end, d)
             });
             tr *= segments.segment(m, &seg.ray, seg.t_end, counters);
             if is_zero(tr) {
