@@ -657,3 +657,102 @@ fn obj_errors_are_clear() {
         assert!(e.contains(name) && e.contains(what), "{name}: {e}");
     }
 }
+
+/// Opaque triangles coplanar with pass-through ones (a box's faces lying on a
+/// floor and a wall, hostile round 6): with the triangles marked
+/// (`Accel::set_pass_through`), a closest hit on one of those planes is the
+/// opaque triangle's in both layouts, as the brute-force oracle with the same
+/// marks says (the flat layout bit for bit; the tree up to ties of one kind).
+/// The box comes first in the list, so the unmarked rule (first triangle
+/// among equal `t`) picks the box's face; the harness must see that.
+#[test]
+fn opaque_triangles_outrank_coplanar_pass_through_ones() {
+    let lo = Vec3::new(-0.5, 0.1, -0.5);
+    let hi = Vec3::new(0.5, 1.1, 0.5);
+    let mut meshes = vec![
+        box_mesh(lo, hi),
+        // The floor under the box's bottom face, larger than it.
+        quad(Vec3::new(-2.0, lo.y, -2.0), Vec3::Z * 4.0, Vec3::X * 4.0),
+        // A wall on the box's +x face, larger than it.
+        quad(Vec3::new(hi.x, -1.0, -1.0), Vec3::Y * 3.0, Vec3::Z * 2.0),
+    ];
+    let flat_count: usize = meshes.iter().map(|m| m.triangle_count()).sum();
+    assert!(flat_count <= FLAT_MAX);
+    let passes = |prim: u32| prim < 12;
+    for with_tree in [false, true] {
+        if with_tree {
+            meshes.push(uv_sphere(Vec3::new(5.0, 5.0, 5.0), 0.5, 8, 8));
+        }
+        let g = Geometry::new(&meshes).unwrap();
+        let tris = g.triangles();
+        let layout = if with_tree {
+            Layout::Tree
+        } else {
+            Layout::Flat
+        };
+        let mut accel = Accel::with_layout(tris, layout);
+        accel.set_pass_through(passes);
+        let on_covered_plane = |h: &Hit| {
+            let n = g.normal(h.prim);
+            (n.y.abs() > 0.5 && h.prim < 12 && {
+                let p = barycentric_point(g.triangle(h.prim), h.b1, h.b2).0;
+                (p.y - lo.y).abs() < 1e-5
+            }) || (n.x.abs() > 0.5 && h.prim < 12 && {
+                let p = barycentric_point(g.triangle(h.prim), h.b1, h.b2).0;
+                (p.x - hi.x).abs() < 1e-5
+            })
+        };
+        let mut rng = Sampler::from_seed(11);
+        let (mut old_rule_wrong, mut failures) = (0, Vec::new());
+        for i in 0..4000 {
+            // Half from inside the box in any direction, half from outside
+            // toward a point of the bottom or +x face.
+            let ray = if i % 2 == 0 {
+                let o = random_point(&mut rng, lo + 0.01, hi - 0.01);
+                Ray::new(o, uniform_sphere(rng.next_2d()))
+            } else {
+                let target = if i % 4 == 1 {
+                    Vec3::new(rng.next_f32() - 0.5, lo.y, rng.next_f32() - 0.5)
+                } else {
+                    Vec3::new(hi.x, 0.1 + rng.next_f32(), rng.next_f32() - 0.5)
+                };
+                let o = target + 3.0 * uniform_sphere(rng.next_2d());
+                Ray::new(o, (target - o).normalize())
+            };
+            let want = Accel::intersect_brute_force_passing(tris, &ray, 0.0, f32::INFINITY, passes);
+            let got = accel.intersect(&ray, 0.0, f32::INFINITY);
+            let unmarked = Accel::intersect_brute_force(tris, &ray, 0.0, f32::INFINITY);
+            // The old rule (no marks) would fail the check below here.
+            if unmarked.is_some_and(|h| on_covered_plane(&h)) {
+                old_rule_wrong += 1;
+            }
+            let ok = match (got, want) {
+                (None, None) => true,
+                (Some(a), Some(b)) => {
+                    let bits = |h: Hit| (h.t.to_bits(), h.prim, h.b1.to_bits(), h.b2.to_bits());
+                    (if with_tree {
+                        a.t.to_bits() == b.t.to_bits() && passes(a.prim) == passes(b.prim)
+                    } else {
+                        bits(a) == bits(b)
+                    }) && !on_covered_plane(&b)
+                }
+                _ => false,
+            };
+            if !ok {
+                failures.push(format!(
+                    "o={:?} d={:?}: got {got:?}, want {want:?}",
+                    ray.o, ray.d
+                ));
+            }
+        }
+        assert!(
+            failures.is_empty(),
+            "{layout:?}: {} of 4000 rays disagree; first: {}",
+            failures.len(),
+            failures[0]
+        );
+        // The unmarked oracle (the old rule) lands on the box's face on
+        // many of these rays: the check above would reject it.
+        assert!(old_rule_wrong > 500, "{old_rule_wrong} rays");
+    }
+}

@@ -85,6 +85,80 @@ pub struct Hit {
     pub b2: f32,
 }
 
+/// `2^-20`: how close beyond a pass-through hit, relative to the
+/// coordinates' scale `|o|_inf + t`, an opaque hit must be to count as the
+/// same place ([`Closest`]). Coplanar triangles' distances differ by an f32
+/// rounding or two (each is its own plane's f64 distance rounded to f32);
+/// this is 16 roundings, and far below any gap a scene means to model.
+pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 20) as f32;
+
+/// The bookkeeping of a closest-hit query that lets an opaque surface win
+/// over a pass-through one (a medium boundary, an invisible mesh) hit at
+/// the same place: a fog box resting on a floor, a room-sized medium box
+/// whose faces lie on the walls, a lamp on a box's face. Without it the
+/// tie went to whichever triangle came first or rounded shorter; at a
+/// boundary the ray was then started past the plane and the surface in it
+/// was never seen (hostile round 6: floors under a box read 0, a fogged
+/// room's walls 13-93% dark, `tests/coincident_surfaces.rs`).
+///
+/// The rule: the closest hit, unless it passes through and an opaque hit
+/// lies within `room(t) = (|o|_inf + t) COINCIDENT_BOUND` beyond it; then
+/// the closest such opaque hit. Kept as the minimum of a key, `t` for an
+/// opaque hit and `t + room(t)` for a pass-through one (ties to the opaque
+/// one, then to the first offered: the flat layout's list order), which
+/// orders every pair as the rule does, so the answer does not depend on the
+/// order hits are found in; the search's limit is the best key.
+pub(crate) struct Closest {
+    /// The best hit so far (`prim` = `u32::MAX` while there is none).
+    best: Hit,
+    /// Its key: infinite while there is none.
+    key: f32,
+    passes: bool,
+    o: Vec3,
+    t_max: f32,
+}
+
+impl Closest {
+    #[inline(always)]
+    pub(crate) fn new(ray: &Ray, t_max: f32) -> Self {
+        Self {
+            best: Hit {
+                t: t_max,
+                prim: u32::MAX,
+                b1: 0.0,
+                b2: 0.0,
+            },
+            key: f32::INFINITY,
+            passes: false,
+            o: ray.o,
+            t_max,
+        }
+    }
+
+    /// Records a hit found below the last limit returned (or `t_max`); the
+    /// limit for the rest of the search.
+    #[inline(always)]
+    pub(crate) fn offer(&mut self, hit: Hit, passes: bool) -> f32 {
+        let key = if passes {
+            hit.t + (self.o.abs().max_element() + hit.t) * COINCIDENT_BOUND
+        } else {
+            hit.t
+        };
+        if key < self.key || (key == self.key && self.passes && !passes) {
+            self.best = hit;
+            self.key = key;
+            self.passes = passes;
+        }
+        self.key.min(self.t_max)
+    }
+
+    /// The hit the rule chooses.
+    #[inline(always)]
+    pub(crate) fn finish(self) -> Option<Hit> {
+        (self.best.prim != u32::MAX).then_some(self.best)
+    }
+}
+
 /// One triangle crossed by a ray ([`Accel::crossings`]).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Crossing {
@@ -141,6 +215,11 @@ pub struct Accel {
     planes: Vec<TrianglePlane>,
     /// Original index of each triangle of `planes`.
     prims: Vec<u32>,
+    /// Per triangle of `planes`: whether rays pass through it (a `null`
+    /// surface: a medium boundary or an invisible mesh), which an opaque
+    /// triangle hit at the same place outranks ([`Accel::intersect`]). All
+    /// false until [`Accel::set_pass_through`].
+    pass_through: Vec<bool>,
     /// Number of triangles given (including degenerate ones).
     len: usize,
 }
@@ -593,6 +672,7 @@ impl Accel {
             return Self {
                 search: Search::Flat(TrianglePack::pack(&in_order, &planes)),
                 tris: Vec::new(),
+                pass_through: vec![false; planes.len()],
                 planes,
                 prims: kept_ids,
                 len: triangles.len(),
@@ -613,7 +693,7 @@ impl Accel {
             .collect();
         let tris = in_order.iter().map(|&t| TriangleSoa::new(t)).collect();
         let planes = in_order.iter().map(|&t| TrianglePlane::new(t)).collect();
-        let prims = bvh
+        let prims: Vec<u32> = bvh
             .primitive_indices
             .iter()
             .map(|&i| kept_ids[i as usize])
@@ -622,8 +702,19 @@ impl Accel {
             search: Search::Tree(bvh),
             tris,
             planes,
+            pass_through: vec![false; prims.len()],
             prims,
             len: triangles.len(),
+        }
+    }
+
+    /// Marks the triangles rays pass through (`passes(prim)` with `prim` the
+    /// index in the list the accelerator was built from): at coincident hits
+    /// the closest-hit query prefers the others ([`Accel::intersect`]).
+    pub fn set_pass_through(&mut self, passes: impl Fn(u32) -> bool) {
+        self.pass_through = self.prims.iter().map(|&p| passes(p)).collect();
+        if let Search::Flat(packs) = &mut self.search {
+            TrianglePack::set_pass_through(packs, &self.pass_through);
         }
     }
 
@@ -646,7 +737,11 @@ impl Accel {
         self.len == 0
     }
 
-    /// The closest hit with `t_min < t < t_max`, if any.
+    /// The closest hit with `t_min < t < t_max`, if any; but where it is a
+    /// triangle rays pass through ([`Accel::set_pass_through`]) and an
+    /// opaque one is hit at the same place (within [`COINCIDENT_BOUND`] of
+    /// the coordinates' scale beyond it), the closest such opaque hit
+    /// ([`Closest`]).
     pub fn intersect(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         if self.prims.is_empty() || t_max.partial_cmp(&t_min) != Some(std::cmp::Ordering::Greater) {
             return None;
@@ -660,7 +755,7 @@ impl Accel {
         // the root's node test.
         let mut shear: Option<Shear> = None;
         let nray = NodeRay::new(ray);
-        let mut best: Option<Hit> = None;
+        let mut closest = Closest::new(ray, t_max);
         let mut best_t = t_max;
         let mut state = bvh.new_traversal(ray.d.into());
         let mut node;
@@ -675,17 +770,17 @@ impl Accel {
                 if let Some((t, b1, b2)) =
                     shear.intersect(&self.tris[id], || self.planes[id], t_min, best_t)
                 {
-                    best_t = t;
-                    best = Some(Hit {
+                    let hit = Hit {
                         t,
                         prim: self.prims[id],
                         b1,
                         b2,
-                    });
+                    };
+                    best_t = closest.offer(hit, self.pass_through[id]);
                 }
             }
         );
-        best
+        closest.finish()
     }
 
     /// True if any triangle is hit with `t_min < t < t_max`: the
@@ -760,22 +855,35 @@ impl Accel {
         t_min: f32,
         t_max: f32,
     ) -> Option<Hit> {
+        Self::intersect_brute_force_passing(triangles, ray, t_min, t_max, |_| false)
+    }
+
+    /// [`Accel::intersect_brute_force`] with the triangles `passes` marks as
+    /// passed through ([`Accel::set_pass_through`]).
+    pub fn intersect_brute_force_passing(
+        triangles: &[[Vec3; 3]],
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        passes: impl Fn(u32) -> bool,
+    ) -> Option<Hit> {
         let shear = Shear::new(ray);
-        let mut best: Option<Hit> = None;
+        let mut closest = Closest::new(ray, t_max);
+        let mut limit = t_max;
         for (i, t) in triangles.iter().enumerate() {
             let tri = TriangleSoa::new(*t);
-            let limit = best.map_or(t_max, |b| b.t);
             let plane = || TrianglePlane::new(*t);
             if let Some((t, b1, b2)) = shear.intersect(&tri, plane, t_min, limit) {
-                best = Some(Hit {
+                let hit = Hit {
                     t,
                     prim: i as u32,
                     b1,
                     b2,
-                });
+                };
+                limit = closest.offer(hit, passes(i as u32));
             }
         }
-        best
+        closest.finish()
     }
 }
 

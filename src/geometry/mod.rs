@@ -211,9 +211,24 @@ impl Geometry {
         self.mesh_start[mesh as usize]..self.mesh_start[mesh as usize + 1]
     }
 
+    /// The accelerator's layout (flat for few triangles, else the BVH).
+    pub fn layout(&self) -> accel::Layout {
+        self.accel.layout()
+    }
+
     /// Mesh index of triangle `prim`.
     pub fn mesh_of(&self, prim: u32) -> u32 {
         self.mesh_of[prim as usize]
+    }
+
+    /// Marks the meshes rays pass through (`passes[mesh]`: a `null`
+    /// material, medium boundaries and invisible meshes), so that
+    /// [`Geometry::intersect`] prefers an opaque surface hit at the same
+    /// place ([`crate::geometry::accel::Accel::intersect`]).
+    pub fn set_pass_through(&mut self, passes: &[bool]) {
+        let mesh_of = &self.mesh_of;
+        self.accel
+            .set_pass_through(|prim| passes.get(mesh_of[prim as usize] as usize) == Some(&true));
     }
 
     /// Whether the crossings of triangles `a` at `t_a` and then `b` at

@@ -794,7 +794,13 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         });
         meshes.push(mesh);
     }
-    let geometry = Geometry::new(&meshes).map_err(|e| KeyError::new("meshes", "", e))?;
+    let mut geometry = Geometry::new(&meshes).map_err(|e| KeyError::new("meshes", "", e))?;
+    geometry.set_pass_through(
+        &surfaces
+            .iter()
+            .map(|s| s.material == Material::Null)
+            .collect::<Vec<_>>(),
+    );
 
     // Lights: emissive meshes first, then the [[lights]] entries.
     let mut lights = Vec::new();

@@ -38,7 +38,9 @@ use std::ops::ControlFlow;
 use glam::Vec3;
 use wide::{CmpGt, CmpLt, f32x8};
 
-use super::{Accel, Crossing, CrossingList, Crossings, Hit, Shear, TrianglePlane, TriangleSoa};
+use super::{
+    Accel, Closest, Crossing, CrossingList, Crossings, Hit, Shear, TrianglePlane, TriangleSoa,
+};
 use crate::math::Ray;
 
 /// Triangles per pack.
@@ -66,6 +68,9 @@ pub(super) struct TrianglePack {
     /// by an absolute `2^-150` instead, which the relative bound does not
     /// cover; such a triangle (area below about `1e-38`) is always tested.
     cullable: u32,
+    /// Bit `l` is set iff rays pass through lane `l`'s triangle
+    /// ([`Accel::set_pass_through`]).
+    pass_through: u32,
 }
 
 impl TrianglePack {
@@ -106,9 +111,21 @@ impl TrianglePack {
                     offset_bound: f32x8::new(offset_bound),
                     lanes: (1u32 << chunk.len()) - 1,
                     cullable,
+                    pass_through: 0,
                 }
             })
             .collect()
+    }
+
+    /// Sets the packs' pass-through bits from one flag per triangle, in the
+    /// packs' order.
+    pub(super) fn set_pass_through(packs: &mut [Self], flags: &[bool]) {
+        for (pack, flags) in packs.iter_mut().zip(flags.chunks(LANES)) {
+            pack.pass_through = flags
+                .iter()
+                .enumerate()
+                .fold(0, |bits, (l, &f)| bits | (u32::from(f) << l));
+        }
     }
 
     /// Coordinate `c` of vertex `i` of lane `l`.
@@ -343,8 +360,9 @@ impl Accel {
     }
 
     /// Every hit of the packs in `(t_min, limit)`, in list order, passed to
-    /// `on_hit(prim, (t, b1, b2))`, which gives the `limit` for the rest
-    /// (the closest-hit query shrinks it) or stops the search.
+    /// `on_hit(passes, prim, (t, b1, b2))` (`passes`: the triangle is marked
+    /// pass-through; `prim` its index in the scene's list), which gives the `limit`
+    /// for the rest (the closest-hit query shrinks it) or stops the search.
     #[inline(always)]
     fn flat_hits<B>(
         &self,
@@ -352,7 +370,7 @@ impl Accel {
         ray: &Ray,
         t_min: f32,
         mut limit: f32,
-        mut on_hit: impl FnMut(u32, (f32, f32, f32)) -> ControlFlow<B, f32>,
+        mut on_hit: impl FnMut(bool, u32, (f32, f32, f32)) -> ControlFlow<B, f32>,
     ) -> ControlFlow<B> {
         // The cull uses the first limit (a later, smaller one is applied by
         // the plane distance); the shear (two divisions) waits for a pack
@@ -372,15 +390,17 @@ impl Accel {
             let edges = PackEdges::new(wide, pack, ahead);
             for l in lanes_of(edges.inside | edges.on_edge) {
                 if let Some(hit) = self.lane_hit(shear, pack, &edges, p, l, t_min, limit) {
-                    limit = on_hit(self.prims[p * LANES + l], hit)?;
+                    let passes = pack.pass_through & (1 << l) != 0;
+                    limit = on_hit(passes, self.prims[p * LANES + l], hit)?;
                 }
             }
         }
         ControlFlow::Continue(())
     }
 
-    /// [`Accel::intersect`] over the packs: the closest hit, the first
-    /// triangle in list order among equal `t`.
+    /// [`Accel::intersect`] over the packs: the closest hit (with its
+    /// preference for opaque triangles, [`Closest`]), the first triangle in
+    /// list order among equal `t` of one kind.
     pub(super) fn intersect_flat(
         &self,
         packs: &[TrianglePack],
@@ -388,12 +408,12 @@ impl Accel {
         t_min: f32,
         t_max: f32,
     ) -> Option<Hit> {
-        let mut best: Option<Hit> = None;
-        let _ = self.flat_hits::<()>(packs, ray, t_min, t_max, |prim, (t, b1, b2)| {
-            best = Some(Hit { t, prim, b1, b2 });
-            ControlFlow::Continue(t)
+        let mut closest = Closest::new(ray, t_max);
+        let _ = self.flat_hits::<()>(packs, ray, t_min, t_max, |passes, prim, (t, b1, b2)| {
+            let hit = Hit { t, prim, b1, b2 };
+            ControlFlow::Continue(closest.offer(hit, passes))
         });
-        best
+        closest.finish()
     }
 
     /// [`Accel::crossings`] over the packs (same contract).
@@ -407,7 +427,7 @@ impl Accel {
         blocks: impl FnMut(u32) -> bool,
     ) -> Crossings {
         let mut list = CrossingList { out, n: 0, blocks };
-        let found = self.flat_hits(packs, ray, t_min, t_max, |prim, (t, _, _)| {
+        let found = self.flat_hits(packs, ray, t_min, t_max, |_, prim, (t, _, _)| {
             match list.record(prim, t) {
                 Ok(()) => ControlFlow::Continue(t_max),
                 Err(stop) => ControlFlow::Break(stop),

@@ -1,0 +1,191 @@
+//! Opaque surfaces in the plane of a medium boundary (hostile round 6,
+//! 2026-12-24): a floor under a box of fog that rests on it, a lamp on a
+//! box's face. A closest-hit query met the boundary's `null` triangle and
+//! the opaque one at the same `t`; where the tie went to the boundary, the
+//! ray was started past the plane and the opaque surface was never seen.
+//! Which won depended on the order of the meshes in the file (flat layout)
+//! or on the BVH (either order), silently: the floor read 0 in every
+//! pixel, the lamp 0. Now an opaque hit at the same place outranks a
+//! pass-through one (`geometry::accel::Closest`), so both orders and both
+//! layouts give the analytic value. Each test fails at the parent commit.
+
+mod common;
+
+use voltrace::geometry::Layout;
+use voltrace::scene::Overrides;
+
+/// A far-away sphere, so that the scene has more than `FLAT_MAX` triangles
+/// and uses the BVH.
+const FAR_SPHERE: &str = r#"
+[[meshes]]
+shape = { type = "sphere", center = [10.0, 10.0, 10.0], radius = 0.5 }
+material = "white"
+"#;
+
+/// An absorbing box `[-2, 2]^2 x [-1, 0]` (`sigma_a` 0.5) whose bottom face
+/// lies on a diffuse floor at z = -1 (albedo 0.5), under a directional light
+/// of irradiance pi along -z, seen from above by an orthographic camera:
+/// single scattering off the floor through one unit of the layer each way,
+/// `L = (0.5 / pi) pi e^{-0.5} e^{-0.5} = 0.5 e^{-1}` in every pixel.
+fn floor_under_box(box_first: bool, bvh: bool, integrator: &str) -> String {
+    let boxm = r#"
+[[meshes]]
+shape = { type = "box", min = [-2.0, -2.0, -1.0], max = [2.0, 2.0, 0.0] }
+material = "null"
+interior = "m"
+"#;
+    let floor = r#"
+[[meshes]]
+shape = { type = "quad", corner = [-3.0, -3.0, -1.0], u = [6.0, 0.0, 0.0], v = [0.0, 6.0, 0.0] }
+material = "white"
+"#;
+    let (a, b) = if box_first {
+        (boxm, floor)
+    } else {
+        (floor, boxm)
+    };
+    format!(
+        r#"
+[render]
+width = 8
+height = 8
+spp = 256
+max_depth = 1
+seed = 3
+integrator = "{integrator}"
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+width = 1.0
+[media.m]
+type = "homogeneous"
+sigma_a = 0.5
+sigma_s = 0.0
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+{a}{b}{sphere}
+[[lights]]
+type = "directional"
+direction = [0.0, 0.0, -1.0]
+irradiance = 3.14159265358979
+"#,
+        sphere = if bvh { FAR_SPHERE } else { "" }
+    )
+}
+
+/// A lamp (radiance 1, facing -z) on the top face z = 0 of a box
+/// `[-2, 2]^2 x [-1, 0]` of medium (`sigma_t` 1, albedo 0.5), seen from
+/// below through the box's one unit of depth with `max_depth` 0 (no
+/// scattering): `L = e^{-1}`.
+fn lamp_on_box(box_first: bool, bvh: bool) -> String {
+    let boxm = r#"
+[[meshes]]
+shape = { type = "box", min = [-2.0, -2.0, -1.0], max = [2.0, 2.0, 0.0] }
+material = "null"
+interior = "m"
+"#;
+    let lamp = r#"
+[[meshes]]
+shape = { type = "quad", corner = [-0.5, -0.5, 0.0], u = [0.0, 1.0, 0.0], v = [1.0, 0.0, 0.0] }
+material = "lamp"
+"#;
+    let (a, b) = if box_first {
+        (boxm, lamp)
+    } else {
+        (lamp, boxm)
+    };
+    format!(
+        r#"
+[render]
+width = 8
+height = 8
+spp = 64
+max_depth = 0
+seed = 4
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, -5.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+width = 0.5
+[media.m]
+type = "homogeneous"
+sigma_a = 0.5
+sigma_s = 0.5
+phase = {{ type = "isotropic" }}
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+two_sided = false
+{a}{b}{sphere}
+"#,
+        sphere = if bvh { FAR_SPHERE } else { "" }
+    )
+}
+
+fn layout_of(bvh: bool) -> Layout {
+    if bvh { Layout::Tree } else { Layout::Flat }
+}
+
+#[test]
+fn a_floor_in_a_boundarys_plane_is_seen_in_either_order_and_layout() {
+    let truth = 0.5 * (-1.0f64).exp();
+    for bvh in [false, true] {
+        for box_first in [true, false] {
+            let text = floor_under_box(box_first, bvh, "volpath");
+            let (scene, out) = common::render_str(&text, &Overrides::default());
+            assert_eq!(scene.geometry.layout(), layout_of(bvh));
+            let (mean, se) = common::image_mean_and_se(&out.image, 0);
+            // The spread is that of the free flights through the layer
+            // (absorbed or not); `1e-5` of the truth (f32 roundings) only
+            // guards against a zero `se`, which would be a failure anyway.
+            let tol = (4.0 * se).max(1e-5 * truth);
+            assert!(
+                (mean - truth).abs() <= tol,
+                "volpath, bvh {bvh}, box first {box_first}: {mean} +- {se}, truth {truth}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_ray_marcher_sees_a_floor_in_a_boundarys_plane() {
+    let truth = 0.5 * (-1.0f64).exp();
+    for bvh in [false, true] {
+        for box_first in [true, false] {
+            let text = floor_under_box(box_first, bvh, "raymarch");
+            let (_, out) = common::render_str(&text, &Overrides::default());
+            let (mean, _) = common::image_mean_and_se(&out.image, 0);
+            // Deterministic and exact for an absorbing layer (closed-form
+            // transmittance): f32 roundings only.
+            assert!(
+                (mean - truth).abs() <= 1e-5 * truth,
+                "raymarch, bvh {bvh}, box first {box_first}: {mean}, truth {truth}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_lamp_on_a_boundarys_face_is_seen_in_either_order_and_layout() {
+    let truth = (-1.0f64).exp();
+    for bvh in [false, true] {
+        for box_first in [true, false] {
+            let (scene, out) =
+                common::render_str(&lamp_on_box(box_first, bvh), &Overrides::default());
+            assert_eq!(scene.geometry.layout(), layout_of(bvh));
+            let (mean, se) = common::image_mean_and_se(&out.image, 0);
+            let tol = (4.0 * se).max(1e-5 * truth);
+            assert!(
+                (mean - truth).abs() <= tol,
+                "bvh {bvh}, box first {box_first}: {mean} +- {se}, truth {truth}"
+            );
+        }
+    }
+}
