@@ -201,7 +201,7 @@ fn worst_weight_sum(skew: Option<Rgb>) -> f64 {
         else {
             continue;
         };
-        let t_m = majorant_distance::sample(het, &lr, ta, tb, s.next_f32());
+        let t_m = majorant_distance::sample(het, &lr, ta, tb, &mut s);
         for t in [Some(eq.sample(s.next_f32())), t_m].into_iter().flatten() {
             for mode in [DistanceSampling::Mis, DistanceSampling::Equiangular] {
                 let p_maj = majorant_distance::pdf(het, &lr, ta, tb, t) as f64;
@@ -260,6 +260,28 @@ fn single_scattering_cases() -> Vec<(String, String, &'static str)> {
             light,
         ));
     }
+    // Lights without a point (hostile round 6): their in-scatter was taken
+    // at one majorant-sampled distance drawn with one f32 number, which
+    // never reached past a majorant optical depth of 16.6; the densest
+    // channel (20) sets the majorant here, so the thin ones lost most of
+    // their in-scatter (and with `mis` were heavy-tailed). They now take
+    // their estimate at the path's collision.
+    v.push((
+        "chromatic dense grid directional".into(),
+        grid(
+            1.5,
+            "0.2",
+            "[0.3, 0.8, 20.0]",
+            PHASE,
+            "{ type = \"grid\", resolution = 8 }",
+        ),
+        "directional",
+    ));
+    v.push((
+        "grid global majorant directional".into(),
+        grid(1.5, "0.2", "0.8", PHASE, "{ type = \"global\" }"),
+        "directional",
+    ));
     v.push((
         "chromatic grid point".into(),
         grid(
@@ -481,4 +503,55 @@ fn equiangular_sampling_has_lower_variance_near_the_light() {
     }
     write_diagnostics("equiangular_variance", &lines);
     eprint!("{lines}");
+}
+
+/// A chromatic heterogeneous white furnace under a constant environment
+/// (albedo 1, unlimited depth: every pixel is 1 in every channel) with
+/// `equiangular` and `mis` distance sampling. Before hostile round 6 both
+/// read R = 0.893 +- 0.007 (z = -16): the environment's in-scatter was
+/// taken at one majorant-sampled distance that never reached past a
+/// majorant optical depth of 16.6.
+#[test]
+fn a_chromatic_heterogeneous_furnace_is_white_under_every_distance_sampling() {
+    let text = r#"
+[render]
+width = 4
+height = 4
+spp = 1024
+max_depth = "unlimited"
+seed = 8
+[camera]
+from = [0.0, 0.0, 4.0]
+at = [0.0, 0.0, 0.0]
+fov = 10.0
+[media.m]
+type = "heterogeneous"
+density = { type = "noise", base = 0.3, amplitude = 1.0, frequency = 2.0, octaves = 2, seed = 3 }
+density_scale = 3.0
+bounds = { min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }
+sigma_t = [0.5, 2.0, 6.0]
+albedo = 1.0
+phase = { type = "hg", g = 0.6 }
+[[meshes]]
+shape = { type = "box", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }
+material = "null"
+interior = "m"
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#;
+    for mode in ["equiangular", "mis"] {
+        let ov = Overrides {
+            distance_sampling: Some(mode.into()),
+            ..Default::default()
+        };
+        let (_, out) = common::render_str(text, &ov);
+        for c in 0..3 {
+            let (mean, se) = common::image_mean_and_se(&out.image, c);
+            assert!(
+                se > 0.0 && (mean - 1.0).abs() <= 4.0 * se,
+                "{mode}, channel {c}: {mean} +- {se}, truth 1"
+            );
+        }
+    }
 }

@@ -18,26 +18,75 @@
 )]
 
 use crate::medium::heterogeneous::{Heterogeneous, LocalRay};
+use crate::sampling::Sampler;
 
-/// A distance on `[ta, tb)` with density `p_maj` for a uniform `u`, or
-/// `None` (probability `e^{-tau_maj(ta, tb)}`).
-pub fn sample(het: &Heterogeneous, lr: &LocalRay, ta: f32, tb: f32, u: f32) -> Option<f32> {
+/// The majorant optical depth one uniform number is spent on in
+/// [`sample`]: past it, a fresh number continues the walk.
+const DEPTH_PER_NUMBER: f64 = 16.0;
+
+/// A distance on `[ta, tb)` with density `p_maj`, or `None` (probability
+/// `e^{-tau_maj(ta, tb)}`).
+///
+/// The majorant optical depth at the distance is an `Exp(1)` variate,
+/// drawn `DEPTH_PER_NUMBER` at a time: a uniform `u` (53 bits) gives
+/// `-ln(1 - u)`; at or beyond 16 the walk goes 16 further and draws again
+/// (the exponential is memoryless), so every depth along the segment can
+/// be reached. With one `f32` number, `-ln(1 - u) <= 16.6`, and distances
+/// deeper than that were never drawn although their pdf is not zero: the
+/// in-scatter from there was lost (hostile round 6: a loose global majorant
+/// read 7% of the truth; `tests/volume_estimators.rs`).
+pub fn sample(
+    het: &Heterogeneous,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    sampler: &mut Sampler,
+) -> Option<f32> {
+    sample_with(het, lr, ta, tb, || sampler.next_f64())
+}
+
+/// [`sample`] with its uniform numbers in `[0, 1)` from `next`.
+fn sample_with(
+    het: &Heterogeneous,
+    lr: &LocalRay,
+    ta: f32,
+    tb: f32,
+    mut next: impl FnMut() -> f64,
+) -> Option<f32> {
     let grid = het.majorant();
     let k = het.k_t_max() as f64;
-    let target = -(1.0 - u as f64).ln();
-    let mut acc = 0.0f64;
+    // The optical depth left to walk, and whether it is a whole chunk
+    // (the variate is deeper: draw again at its end).
+    let mut draw = || {
+        let depth = -(1.0 - next()).ln();
+        if depth >= DEPTH_PER_NUMBER {
+            (DEPTH_PER_NUMBER, true)
+        } else {
+            (depth, false)
+        }
+    };
+    let (mut left, mut more) = draw();
     for seg in grid.walk(lr.o, lr.d, ta, tb) {
         let sigma = k * grid.max[seg.index] as f64;
         if !(sigma > 0.0) {
             continue;
         }
-        let tau = sigma * (seg.t1 - seg.t0) as f64;
-        if acc + tau > target {
-            let t = seg.t0 as f64 + (target - acc) / sigma;
+        let mut t0 = seg.t0 as f64;
+        loop {
+            let tau = sigma * (seg.t1 as f64 - t0);
+            if !(tau > left) {
+                left -= tau;
+                break;
+            }
+            let t = t0 + left / sigma;
+            if more {
+                t0 = t;
+                (left, more) = draw();
+                continue;
+            }
             let t = (t as f32).clamp(seg.t0, seg.t1);
             return (t < tb).then_some(t);
         }
-        acc += tau;
     }
     None
 }
@@ -80,6 +129,38 @@ mod tests {
         )
     }
 
+    /// A variate deeper than one number's share is continued with the next
+    /// number: the numbers `1 - e^{-20}` (a whole chunk of 16) and then
+    /// `1 - e^{-4.5}` put the distance at a majorant optical depth of 20.5,
+    /// where `p_maj = sigma_maj e^{-20.5}`. With one number, 16.6 was the
+    /// deepest any distance could be.
+    #[test]
+    fn deep_distances_are_reached() {
+        let m = Heterogeneous::new(
+            Density::Blobs(Blobs {
+                blobs: vec![Blob::new(Vec3::splat(0.5), 0.2, 4.0, Vec3::ZERO, Vec3::ONE)],
+            }),
+            1.0,
+            MediumParams::new(Rgb::splat(10.0), Rgb::splat(30.0)),
+            Placement::from_bounds(Vec3::ZERO, Vec3::ONE),
+            MajorantKind::Grid { resolution: 8 },
+        );
+        let ray = Ray::new(Vec3::new(-0.2, 0.5, 0.45), Vec3::X);
+        let (lr, ta, tb) = m.segment(&ray, 0.0, 10.0).unwrap();
+        let k = m.k_t_max() as f64;
+        let grid = m.majorant();
+        // The majorant optical depth from `ta` to `t`.
+        let depth = |t: f32| -> f64 {
+            grid.walk(lr.o, lr.d, ta, tb)
+                .map(|s| k * grid.max[s.index] as f64 * (t.clamp(s.t0, s.t1) - s.t0) as f64)
+                .sum()
+        };
+        assert!(depth(tb) > 21.0, "segment's majorant depth {}", depth(tb));
+        let mut numbers = [1.0 - (-20.0f64).exp(), 1.0 - (-4.5f64).exp()].into_iter();
+        let t = sample_with(&m, &lr, ta, tb, || numbers.next().unwrap()).expect("a distance");
+        assert!((depth(t) - 20.5).abs() < 1e-3, "depth {}", depth(t));
+    }
+
     /// The sampled distances' CDF at a few points matches the integral of
     /// the pdf (midpoint rule), within binomial noise.
     #[test]
@@ -92,9 +173,7 @@ mod tests {
         let (lr, ta, tb) = m.segment(&ray, 0.0, 10.0).unwrap();
         let n = 200_000;
         let mut s = crate::sampling::Sampler::from_seed(5);
-        let ts: Vec<Option<f32>> = (0..n)
-            .map(|_| sample(&m, &lr, ta, tb, s.next_f32()))
-            .collect();
+        let ts: Vec<Option<f32>> = (0..n).map(|_| sample(&m, &lr, ta, tb, &mut s)).collect();
         for frac in [0.25f32, 0.5, 0.75, 1.0] {
             let x = ta + frac * (tb - ta);
             let k = 20_000;

@@ -47,10 +47,15 @@
 //! `T_hat(0, t) sigma_s(t) L_d / p(t)` is unbiased: conditioned on `t`,
 //! `E[T_hat] = T` and `L_d` is estimated independently. The path's
 //! delta-tracked collision then makes no next-event estimate (it still
-//! scatters the path and collects emission). With `mis`, one majorant sample
-//! and one equiangular sample are taken, weighted by the balance heuristic
-//! `p_s / (p_maj + p_eq)`; with `equiangular`, the majorant sample serves
-//! only lights without points.
+//! scatters the path and collects emission) for lights with a point. With
+//! `mis`, one majorant sample and one equiangular sample are taken, weighted
+//! by the balance heuristic `p_s / (p_maj + p_eq)`. Lights without a point
+//! (directional, environment) take their next-event estimate at the path's
+//! delta-tracked collision with weight 1, as under `transmittance`: majorant
+//! sampling served them badly (its estimate `T_hat / e^{-tau_maj}` is
+//! heavy-tailed where the majorant is loose or the medium chromatic), and
+//! until 2026-12-24 it drew its distance with one `f32` number, which never
+//! reached past a majorant optical depth of 16.6 (hostile round 6).
 //!
 //! Why it is unbiased: for every light pick and point `y`, and every `t`,
 //! the distance weights of the strategies that can produce `(y, t)` sum to 1
@@ -250,8 +255,10 @@ pub fn majorant_factor(
         .point(scene)
         .and_then(|y| Equiangular::new(ray, y, ta, tb));
     match (mode, eq) {
-        (_, None) | (DistanceSampling::Transmittance, _) => 1.0 / p_maj,
-        (DistanceSampling::Equiangular, Some(_)) => 0.0,
+        // Lights without a point take their estimate at the path's
+        // collision (module docs).
+        (_, None) | (DistanceSampling::Equiangular, Some(_)) => 0.0,
+        (DistanceSampling::Transmittance, Some(_)) => 1.0 / p_maj,
         (DistanceSampling::Mis, Some(eq)) => 1.0 / (p_maj + eq.pdf(t) as f64),
     }
 }
@@ -472,9 +479,9 @@ fn heterogeneous(
             }
         }
     }
-    // The majorant sample.
-    let u = sampler.next_f32();
-    if let Some(t) = majorant_distance::sample(het, &lr, ta, tb, u)
+    // The majorant sample: the partner of equiangular sampling under `mis`.
+    if mode == DistanceSampling::Mis
+        && let Some(t) = majorant_distance::sample(het, &lr, ta, tb, sampler)
         && let Some(pick) = pick_light(scene, sampler)
     {
         let factor = majorant_factor(scene, mode, het, ray, ta, tb, t, &pick);

@@ -532,13 +532,27 @@ fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
                         (DistanceSampling::Transmittance, _) => weighted_nee(
                             scene, p, None, medium, use_media, eval, path.r, sampler, counters,
                         ),
-                        // Homogeneous: the collision is the transmittance
-                        // strategy's sample of the distance MIS.
-                        (_, Medium::Homogeneous(h)) => match pick_light(scene, sampler) {
+                        (_, m) => match pick_light(scene, sampler) {
                             Some(pick) => {
-                                let w = inscatter::transmittance_weight(
-                                    scene, distance, h, &seg.ray, seg.t_end, t, r_before, &pick,
-                                );
+                                let w = match m {
+                                    // Homogeneous: the collision is the
+                                    // transmittance strategy's sample of the
+                                    // distance MIS.
+                                    Medium::Homogeneous(h) => inscatter::transmittance_weight(
+                                        scene, distance, h, &seg.ray, seg.t_end, t, r_before, &pick,
+                                    ),
+                                    // Heterogeneous: lights without a point
+                                    // take their estimate here (weight 1);
+                                    // the segment estimator took the others'
+                                    // (`inscatter::heterogeneous`).
+                                    Medium::Heterogeneous(_) => {
+                                        if pick.point(scene).is_none() {
+                                            1.0
+                                        } else {
+                                            0.0
+                                        }
+                                    }
+                                };
                                 if w > 0.0 {
                                     let dw = if null_scattering {
                                         DirectionWeight::NullScattering(path.r)
@@ -568,9 +582,6 @@ fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
                             }
                             None => Rgb::ZERO,
                         },
-                        // Heterogeneous: the segment estimator took the
-                        // next-event estimates of this segment.
-                        (_, Medium::Heterogeneous(_)) => Rgb::ZERO,
                     };
                     if nee != Rgb::ZERO {
                         contribute(&mut l, sink, depth, path.beta * nee);
