@@ -552,6 +552,15 @@ pub fn write_exr(path: &Path, image: &Image, meta: &RenderMetadata) -> Result<()
     })
 }
 
+/// Whether a header (as [`read_exr`] returns it) is a `raymarch` render's:
+/// deterministic, its `variance` layer the spread of its sub-pixel values
+/// rather than noise of its mean.
+pub fn is_ray_marched(attrs: &[(String, String)]) -> bool {
+    attrs
+        .iter()
+        .any(|(k, v)| k == "voltrace.integrator" && v == "raymarch")
+}
+
 /// Reads an EXR written by [`write_exr`], or any scan-line or tiled EXR whose
 /// first layer has `R`, `G` and `B` channels (any sample type; other channels
 /// ignored). Channels that are absent read as zeros (`variance.*`, `samples`,

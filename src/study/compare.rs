@@ -100,11 +100,29 @@ pub fn write_error_image(path: &Path, test: &Image, reference: &Image, eps: f64)
     }
 }
 
+/// An image for the metrics. A ray-marched one is deterministic: its
+/// variance layer is the spread of its sub-pixel values, not noise, and the
+/// bias^2 estimate must not subtract it; it is zeroed, with a note (hostile
+/// round 6: z = -3.7, "not independent", for two independent images that
+/// differ; +3.5 without the layer).
+fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<Image> {
+    let (mut img, attrs) = output::read_exr(path)?;
+    if output::is_ray_marched(&attrs) {
+        img.variance.fill([0.0; 3]);
+        notes.push(format!(
+            "note: the {what} image is ray-marched (deterministic): its variance layer, the \
+             spread of its sub-pixel values, is not noise and is left out"
+        ));
+    }
+    Ok(img)
+}
+
 /// `voltrace compare`: prints the metrics of `test` against `reference` and
 /// writes the error image if asked.
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
-    let (t, _) = output::read_exr(test)?;
-    let (r, _) = output::read_exr(reference)?;
+    let mut notes = Vec::new();
+    let t = read_for_metrics(test, "test", &mut notes)?;
+    let r = read_for_metrics(reference, "reference", &mut notes)?;
     // Metrics over a NaN or infinite pixel are NaN: name the pixel instead.
     for (path, img) in [(test, &t), (reference, &r)] {
         if let Some(i) = img
@@ -147,6 +165,9 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         message: format!("{message} ({})", reference.display()),
     })?;
     println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
+    for n in &notes {
+        println!("{n}");
+    }
     for (what, img) in [("test", &t), ("reference", &r)] {
         let dropped: u64 = img.nonfinite.iter().map(|&n| n as u64).sum();
         if dropped > 0 {
@@ -165,6 +186,26 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_ray_marched_images_spread_is_not_noise() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/study-unit-tests");
+        std::fs::create_dir_all(&dir).unwrap();
+        let mut img = Image::new(2, 2);
+        img.variance[1] = [0.5, 0.5, 0.5];
+        for (integrator, kept) in [("raymarch", false), ("volpath", true)] {
+            let meta = RenderMetadata {
+                extra: vec![("integrator".into(), integrator.into())],
+                ..RenderMetadata::default()
+            };
+            let p = dir.join(format!("cmp-{integrator}.exr"));
+            output::write_exr(&p, &img, &meta).unwrap();
+            let mut notes = Vec::new();
+            let read = read_for_metrics(&p, "reference", &mut notes).unwrap();
+            assert_eq!(read.variance[1][0] > 0.0, kept, "{integrator}");
+            assert_eq!(notes.is_empty(), kept, "{notes:?}");
+        }
+    }
 
     #[test]
     fn compare_reads_writes_and_rejects() {

@@ -90,10 +90,14 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
         return Ok(None);
     };
     let p = folder(&study.file).join(file);
-    let (image, _) = output::read_exr(&p).map_err(|e| Error::File {
+    let (mut image, attrs) = output::read_exr(&p).map_err(|e| Error::File {
         file: study.file.clone(),
         message: format!("reference.file = \"{file}\": cannot read the reference image: {e}"),
     })?;
+    // A ray-marched file is deterministic too (see `without_spread`).
+    if output::is_ray_marched(&attrs) {
+        image.variance.fill([0.0; 3]);
+    }
     // The renders' size: the study's resolution, else the scene's.
     let size = match study.desc.render.resolution {
         Some([w, h]) => Some((w as i64, h as i64)),
@@ -163,6 +167,11 @@ fn scene(study: &Study) -> Result<crate::scene::Scene> {
 /// complete set of parts (merged and cached), or rendered in one piece and
 /// cached.
 pub(super) fn reference(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
+    reference_any(study, out, bar).map(|r| without_spread(study, r))
+}
+
+/// [`reference`] before [`without_spread`].
+fn reference_any(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
     if let Some(r) = from_file(study)? {
         return Ok(r);
     }
@@ -204,6 +213,22 @@ pub(super) fn reference(study: &Study, out: &Path, bar: &Bar) -> Result<Referenc
 /// collect): the file, the cache, or a complete set of parts (merged; also
 /// cached if `write`); else an error that says which stage to run.
 pub(super) fn ready(study: &Study, out: &Path, write: bool) -> Result<Reference> {
+    ready_any(study, out, write).map(|r| without_spread(study, r))
+}
+
+/// A ray-marched reference is deterministic: its `variance` layer is the
+/// spread of its sub-pixel values, not noise of its mean, and the bias^2
+/// estimates must not subtract it (hostile round 6: a study with the
+/// default 2 x 2 sub-pixels had its bias^2 pulled down at every edge).
+fn without_spread(study: &Study, mut r: Reference) -> Reference {
+    if matches!(study.desc.reference, ReferenceDesc::Raymarch { .. }) {
+        r.image.variance.fill([0.0; 3]);
+    }
+    r
+}
+
+/// [`ready`] before [`without_spread`].
+fn ready_any(study: &Study, out: &Path, write: bool) -> Result<Reference> {
     if let Some(r) = from_file(study)? {
         return Ok(r);
     }
