@@ -87,6 +87,7 @@ use crate::light::Light;
 use crate::material::Material;
 use crate::math::{DVec3, Ray, Rgb, Vec2, Vec3, max_component};
 use crate::medium::Medium;
+use crate::phase::PhaseFunction;
 use crate::scene::Scene;
 use std::f32::consts::PI;
 
@@ -244,12 +245,11 @@ pub fn radiance_with(
                 h.p,
                 Some(&h),
                 medium,
-                |d| {
-                    if d.dot(side) <= 0.0 {
-                        Rgb::ZERO
-                    } else {
-                        material.eval(d_in, d, ns).0
-                    }
+                Lobe::Surface {
+                    material,
+                    d_in,
+                    ns,
+                    side,
                 },
                 counters,
             );
@@ -318,7 +318,7 @@ fn march_camera_segment(
                     p,
                     None,
                     medium,
-                    |d| Rgb::splat(phase.eval(d_in, d)),
+                    Lobe::Phase { phase, d_in },
                     counters,
                 )
         } else {
@@ -512,19 +512,159 @@ fn exp_neg(x: Rgb) -> Rgb {
     Rgb::new((-x.x).exp(), (-x.y).exp(), (-x.z).exp())
 }
 
+/// The scattering function at a point the marcher lights: the phase function
+/// (`d_in` the direction of travel) or a surface's BSDF times cosine (zero
+/// on the far side of the geometric normal, `side` the normal on the side
+/// the light arrives from).
+#[derive(Clone, Copy)]
+enum Lobe<'a> {
+    Phase {
+        phase: &'a PhaseFunction,
+        d_in: Vec3,
+    },
+    Surface {
+        material: Material,
+        d_in: Vec3,
+        ns: Vec3,
+        side: Vec3,
+    },
+}
+
+impl Lobe<'_> {
+    /// `f(d)` and the solid-angle density with which [`Lobe::sample`]
+    /// picks `d`.
+    fn eval_pdf(&self, d: Vec3) -> (Rgb, f32) {
+        match *self {
+            Lobe::Phase { phase, d_in } => {
+                let (v, pdf) = phase.eval_pdf(d_in, d);
+                (Rgb::splat(v), pdf)
+            }
+            Lobe::Surface {
+                material,
+                d_in,
+                ns,
+                side,
+            } => {
+                if d.dot(side) <= 0.0 {
+                    (Rgb::ZERO, 0.0)
+                } else {
+                    material.eval(d_in, d, ns)
+                }
+            }
+        }
+    }
+
+    /// The direction the scattering function's exact sampling maps `u` to,
+    /// with `f / pdf` there (`None` where `f` is zero).
+    fn sample(&self, u: Vec2) -> Option<(Vec3, Rgb)> {
+        match *self {
+            Lobe::Phase { phase, d_in } => {
+                let s = phase.sample(d_in, u);
+                (s.pdf > 0.0).then(|| (s.d_out, Rgb::splat(s.value / s.pdf)))
+            }
+            Lobe::Surface {
+                material,
+                d_in,
+                ns,
+                side,
+            } => {
+                let s = material.sample(d_in, ns, u)?;
+                (s.d_out.dot(side) > 0.0).then_some((s.d_out, s.weight))
+            }
+        }
+    }
+}
+
+/// Point `i` of the Fibonacci lattice of `n` points in the unit square:
+/// `((i + 1/2) / n, frac(i / phi))`, the points the scattering function's
+/// sampling maps to the directions of [`direct_light`]'s lobe rules (under
+/// the uniform sphere map these are the spherical Fibonacci directions).
+fn lattice(i: u32, n: u32) -> Vec2 {
+    let inv_phi = 0.618_033_988_749_894_9_f64;
+    Vec2::new(
+        ((i as f64 + 0.5) / n as f64) as f32,
+        (i as f64 * inv_phi).fract() as f32,
+    )
+}
+
+/// Whether the scattering function is broad enough for the spherical
+/// Fibonacci directions: the [`RESOLVING_DIRECTIONS`] of them integrate its
+/// density to 1 within [`FIBONACCI_RESOLVES`]. Where they do (diffuse
+/// surfaces, HG up to about g = 0.6), the environment is integrated over
+/// the Fibonacci directions weighted by `f`, which converges faster for
+/// smooth lobes than the lattice mapped through the sampling, and area
+/// lights over their centroids alone; where they do not, a lobe can fall
+/// between fixed points, and the rules that follow the lobe take over. The
+/// choice depends on the lobe alone, not on `environment_directions`, so
+/// the error estimate's coarse render makes the same one.
+fn fibonacci_resolves(lobe: &Lobe) -> bool {
+    let n = RESOLVING_DIRECTIONS;
+    let w = 4.0 * std::f64::consts::PI / n as f64;
+    let total: f64 = (0..n)
+        .map(|i| lobe.eval_pdf(fibonacci_sphere(i, n)).1 as f64 * w)
+        .sum();
+    (total - 1.0).abs() <= FIBONACCI_RESOLVES
+}
+
+/// The Fibonacci directions [`fibonacci_resolves`] integrates over (the
+/// default `environment_directions`).
+const RESOLVING_DIRECTIONS: u32 = 64;
+
+/// The error of the Fibonacci directions' integral of the scattering
+/// function's density up to which they count as resolving it (1%).
+const FIBONACCI_RESOLVES: f64 = 1e-2;
+
+/// The first surface along `d` from `start` that is not a `null`
+/// interface (at most 256 interfaces are passed).
+fn first_opaque(scene: &Scene, start: Vec3, d: Vec3) -> Option<SurfaceHit> {
+    let mut o = start;
+    for _ in 0..256 {
+        let h = scene
+            .geometry
+            .intersect(&Ray::new(o, d), 0.0, f32::INFINITY)?;
+        if scene.surfaces[h.mesh as usize].material != Material::Null {
+            return Some(h);
+        }
+        o = scene.spawn(&h, d, None).o;
+    }
+    None
+}
+
 /// Deterministic direct light at `p`: sum over lights of
-/// `f(d) * T(p -> light) * L`, where `f` is the phase function or the BSDF
-/// times cosine. `surface` is the hit at a surface point `p` (shadow rays
-/// leave from [`Scene::spawn`] of it), `None` for a point in a medium.
+/// `f(d) * T(p -> light) * L`, where `f` is the scattering function
+/// (`lobe`: the phase function, or the BSDF times cosine). `surface` is the
+/// hit at a surface point `p` (shadow rays leave from [`Scene::spawn`] of
+/// it), `None` for a point in a medium.
+///
+/// Point and directional lights are exact. The environment is integrated
+/// over the `environment_directions` spherical Fibonacci directions
+/// weighted by `f` where they resolve the scattering function
+/// ([`fibonacci_resolves`]), else over its own directions: the points of a
+/// Fibonacci lattice mapped through its exact sampling, each weighted
+/// `f / pdf / n`, which integrates `f` exactly and resolves any lobe width.
+/// An area light is integrated by its sub-triangle centroids alone where
+/// the Fibonacci directions resolve the lobe, else by two rules combined
+/// with deterministic balance-heuristic weights: its
+/// sub-triangle centroids (density `dist^2 / (A cos)` per solid angle),
+/// weighted `p_light / (p_light + p_f)`, and the same lattice directions
+/// (density `p_f`) that reach it, weighted `p_f / (p_light + p_f)`. The
+/// weights sum to 1 at every direction, so the sum is the integral in the
+/// limit of both rules, and each rule handles what it resolves: a lobe
+/// narrower than the centroids' spacing by the lattice, a small lamp under
+/// a broad lobe by the centroids. (Before 2026-12-24 both lights used their
+/// own fixed points weighted by `f` alone: under HG 0.999 single scattering
+/// read 50% low, and the coarse companion behind `voltrace.raymarch_error`
+/// missed the lobe alike; hostile round 6, `tests/raymarch_lobes.rs`.)
 fn direct_light(
     scene: &Scene,
     rm: &RayMarchSettings,
     p: Vec3,
     surface: Option<&SurfaceHit>,
     medium: Option<u32>,
-    f: impl Fn(Vec3) -> Rgb,
+    lobe: Lobe,
     counters: &mut Counters,
 ) -> Rgb {
+    let f = |d: Vec3| lobe.eval_pdf(d).0;
     let mut sum = Rgb::ZERO;
     let origin_for = |d: Vec3| match surface {
         Some(h) => scene.spawn(h, d, medium),
@@ -566,19 +706,37 @@ fn direct_light(
             }
             Light::Environment { radiance } => {
                 let n = rm.environment_directions;
-                let w = 4.0 * PI / n as f32;
+                if fibonacci_resolves(&lobe) {
+                    let w = 4.0 * PI / n as f32;
+                    for i in 0..n {
+                        let d = fibonacci_sphere(i, n);
+                        let fv = f(d);
+                        if max_component(fv) <= 0.0 {
+                            continue;
+                        }
+                        let end = ShadowEnd::Distance(f32::INFINITY);
+                        let t = transmittance(scene, rm, origin_for(d), d, end, medium, counters);
+                        sum += fv * t * *radiance * w;
+                    }
+                    continue;
+                }
                 for i in 0..n {
-                    let d = fibonacci_sphere(i, n);
-                    let fv = f(d);
-                    if max_component(fv) <= 0.0 {
+                    let Some((d, w)) = lobe.sample(lattice(i, n)) else {
+                        continue;
+                    };
+                    if max_component(w) <= 0.0 {
                         continue;
                     }
                     let end = ShadowEnd::Distance(f32::INFINITY);
                     let t = transmittance(scene, rm, origin_for(d), d, end, medium, counters);
-                    sum += fv * t * *radiance * w;
+                    sum += w * t * *radiance / n as f32;
                 }
             }
             Light::Area(a) => {
+                // A lobe the Fibonacci directions resolve is broad enough for
+                // the centroids alone (the lattice would add its own coarse
+                // quadrature error); a sharper one gets both rules.
+                let both = !fibonacci_resolves(&lobe);
                 let k = rm.light_points;
                 let prims = scene.geometry.mesh_prims(a.mesh);
                 for prim in prims {
@@ -602,15 +760,50 @@ fn direct_light(
                         if !(a.two_sided || facing) {
                             continue;
                         }
-                        let fv = f(d);
+                        let (fv, p_f) = lobe.eval_pdf(d);
                         if max_component(fv) <= 0.0 {
+                            continue;
+                        }
+                        let cos_l = ng_l.dot(d).abs();
+                        let p_light = (dist2 / (cos_l * a.area)) as f64;
+                        let w = if both {
+                            p_light / (p_light + p_f as f64)
+                        } else {
+                            1.0
+                        };
+                        if !(w > 0.0) {
                             continue;
                         }
                         let o = origin_for(d);
                         let end = ShadowEnd::Surface(prim);
                         let t = transmittance(scene, rm, o, d, end, medium, counters);
-                        sum += fv * t * a.radiance * (ng_l.dot(d).abs() * da / dist2);
+                        sum += fv * t * a.radiance * (cos_l * da / dist2) * w as f32;
                     }
+                }
+                // The lattice directions that reach the lamp.
+                let n = if both { rm.environment_directions } else { 0 };
+                for i in 0..n {
+                    let Some((d, wf)) = lobe.sample(lattice(i, n)) else {
+                        continue;
+                    };
+                    let o = origin_for(d);
+                    let Some(h) = first_opaque(scene, o.o, d) else {
+                        continue;
+                    };
+                    if h.mesh != a.mesh || !(a.two_sided || h.ng.dot(d) < 0.0) {
+                        continue;
+                    }
+                    let dist2 = (h.p - p).length_squared();
+                    let cos_l = h.ng.dot(d).abs();
+                    let p_f = lobe.eval_pdf(d).1 as f64;
+                    let p_light = (dist2 / (cos_l * a.area)) as f64;
+                    let w = p_f / (p_light + p_f);
+                    if !(w > 0.0) || !w.is_finite() {
+                        continue;
+                    }
+                    let end = ShadowEnd::Surface(h.prim);
+                    let t = transmittance(scene, rm, o, d, end, medium, counters);
+                    sum += wf * t * a.radiance * (w as f32 / n as f32);
                 }
             }
         }
