@@ -766,12 +766,14 @@ fn direct_light(
                         }
                         let cos_l = ng_l.dot(d).abs();
                         let p_light = (dist2 / (cos_l * a.area)) as f64;
-                        let w = if both {
+                        // A grazing point (`cos_l` = 0, `p_light` infinite)
+                        // adds nothing either way: weight 1 keeps it a 0.
+                        let w = if both && p_light.is_finite() {
                             p_light / (p_light + p_f as f64)
                         } else {
                             1.0
                         };
-                        if !(w > 0.0) {
+                        if w.is_nan() || w <= 0.0 {
                             continue;
                         }
                         let o = origin_for(d);
@@ -798,7 +800,7 @@ fn direct_light(
                     let p_f = lobe.eval_pdf(d).1 as f64;
                     let p_light = (dist2 / (cos_l * a.area)) as f64;
                     let w = p_f / (p_light + p_f);
-                    if !(w > 0.0) || !w.is_finite() {
+                    if w.is_nan() || w <= 0.0 || w.is_infinite() {
                         continue;
                     }
                     let end = ShadowEnd::Surface(h.prim);
