@@ -34,7 +34,7 @@ const DEPTH_PER_NUMBER: f64 = 16.0;
 /// be reached. With one `f32` number, `-ln(1 - u) <= 16.6`, and distances
 /// deeper than that were never drawn although their pdf is not zero: the
 /// in-scatter from there was lost (hostile round 6: a loose global majorant
-/// read 7% of the truth; `tests/volume_estimators.rs`).
+/// read 7% of the truth; `tests/equiangular.rs`).
 pub fn sample(
     het: &Heterogeneous,
     lr: &LocalRay,
