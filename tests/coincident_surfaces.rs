@@ -189,3 +189,95 @@ fn a_lamp_on_a_boundarys_face_is_seen_in_either_order_and_layout() {
         }
     }
 }
+
+/// Thin layers are not coincident surfaces (hostile round 7): the window is
+/// measured at the hit, so a 1e-3 absorbing coat (optical depth 0.5) over a
+/// floor seen from 1000 units away, and a plate 0.005 inside an absorbing
+/// box translated by 1e4, keep their medium. With the window at the ray's
+/// origin (`2^-20 (|o|_inf + t)`) both read as the bare floor (0.5).
+#[test]
+fn thin_layers_far_away_are_not_merged_with_the_surface_under_them() {
+    let coat = r#"
+[render]
+width = 4
+height = 4
+spp = 256
+max_depth = 1
+seed = 9
+[camera]
+type = "orthographic"
+width = 1.0
+from = [0.0, 0.0, 1000.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 1.0, 0.0]
+[media.coat]
+type = "homogeneous"
+sigma_a = 500.0
+sigma_s = 0.0
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = { type = "quad", corner = [-3.0, -3.0, -0.001], u = [6.0, 0.0, 0.0], v = [0.0, 6.0, 0.0] }
+material = "white"
+[[meshes]]
+shape = { type = "box", min = [-2.0, -2.0, -0.001], max = [2.0, 2.0, 0.0] }
+material = "null"
+interior = "coat"
+[[lights]]
+type = "directional"
+direction = [0.0, 0.0, -1.0]
+irradiance = 3.14159265358979
+"#;
+    let translated = r#"
+[render]
+width = 4
+height = 4
+spp = 256
+max_depth = 1
+seed = 10
+[camera]
+type = "orthographic"
+from = [10000.0, 10000.0, 10005.0]
+at = [10000.0, 10000.0, 10000.0]
+up = [0.0, 1.0, 0.0]
+width = 1.0
+[media.m]
+type = "homogeneous"
+sigma_a = 20.0
+sigma_s = 0.0
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = { type = "box", min = [9998.0, 9998.0, 9999.0], max = [10002.0, 10002.0, 10000.0] }
+material = "null"
+interior = "m"
+[[meshes]]
+shape = { type = "quad", corner = [9999.0, 9999.0, 9999.995], u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }
+material = "white"
+[[lights]]
+type = "directional"
+direction = [0.0, 0.0, -1.0]
+irradiance = 3.14159265358979
+"#;
+    // 0.5 e^{-0.5} e^{-0.5} and 0.5 e^{-0.1} e^{-0.1} (the plate's depth,
+    // 0.005, in f32 at 1e4: 0.0048828 or 0.0058594; the truth below uses
+    // the depth the f32 coordinates give, 10000 - 9999.995 -> 0.0048828).
+    let depth = (10000.0f32 - 9999.995f32) as f64;
+    for (what, text, truth) in [
+        ("coat seen from 1000", coat, 0.5 * (-1.0f64).exp()),
+        (
+            "plate translated by 1e4",
+            translated,
+            0.5 * (-40.0 * depth).exp(),
+        ),
+    ] {
+        let (_, out) = common::render_str(text, &Overrides::default());
+        let (mean, se) = common::image_mean_and_se(&out.image, 0);
+        assert!(
+            se > 0.0 && (mean - truth).abs() <= 4.0 * se,
+            "{what}: {mean} +- {se}, truth {truth}"
+        );
+    }
+}

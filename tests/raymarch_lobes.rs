@@ -130,3 +130,39 @@ material = "lamp"
         );
     }
 }
+
+/// A tilted diffuse floor (albedo 0.5) under a constant environment of
+/// radiance 1 reads 0.5 at any orientation. At this one the Fibonacci
+/// directions miss more than 1% of the cosine lobe and the lattice rule is
+/// used; its point 0 lay on the square's edge, which the concentric map
+/// takes to the horizon, and was dropped: 0.5 (1 - 1/64) (hostile round 7).
+#[test]
+fn a_tilted_diffuse_floor_under_an_environment_is_exact() {
+    let text = r#"
+[render]
+width = 4
+height = 4
+spp = 1
+max_depth = 1
+[raymarch]
+environment_directions = 64
+[camera]
+from = [-0.9979887212867422, 2.995778855199075, 0.3454382186825491]
+at = [0.0, 0.0, 0.0]
+up = [0.7680032509756316, 0.552251330049745, 0.32432926933773404]
+fov = 0.5
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = { type = "quad", corner = [-5.0, -5.0, 0.0], u = [10.0, 0.0, 0.0], v = [0.0, 10.0, 0.0] }
+material = "white"
+transform = { rotate = [71.0, 5.0, 124.0] }
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#;
+    let got = ray_march(text);
+    // f32 sums of 64 terms of 0.5 / 64: exact up to a few roundings.
+    assert!((got - 0.5).abs() <= 1e-5, "{got}");
+}

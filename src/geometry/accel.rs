@@ -85,12 +85,18 @@ pub struct Hit {
     pub b2: f32,
 }
 
-/// `2^-20`: how close beyond a pass-through hit, relative to the
-/// coordinates' scale `|o|_inf + t`, an opaque hit must be to count as the
-/// same place ([`Closest`]). Coplanar triangles' distances differ by an f32
-/// rounding or two (each is its own plane's f64 distance rounded to f32);
-/// this is 16 roundings, and far below any gap a scene means to model.
-pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 20) as f32;
+/// `2^-22`: how close beyond a pass-through hit, relative to the scale
+/// `|p|_inf + t` of the hit point `p = o + t d` and its distance, an opaque
+/// hit must be to count as the same place ([`Closest`]). Coplanar
+/// triangles' distances differ by an f32 rounding of `t` or of the
+/// coordinates near `p` (each is its own plane's f64 distance rounded to
+/// f32); this is 4 roundings. It is measured at the hit, not at the ray's
+/// origin: a window of `2^-20 (|o|_inf + t)` (the first version) swallowed a
+/// 1e-3 coat seen from 1000 units away, or a 0.005 gap in a scene
+/// translated by 1e4 (hostile round 7). A layer thinner than the window
+/// (`2.4e-7 (|p| + t)`: a 1e-3 coat seen from beyond about 4000 units) is
+/// still merged with the surface under it.
+pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 22) as f32;
 
 /// The bookkeeping of a closest-hit query that lets an opaque surface win
 /// over a pass-through one (a medium boundary, an invisible mesh) hit at
@@ -102,7 +108,7 @@ pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 20) as f32;
 /// room's walls 13-93% dark, `tests/coincident_surfaces.rs`).
 ///
 /// The rule: the closest hit, unless it passes through and an opaque hit
-/// lies within `room(t) = (|o|_inf + t) COINCIDENT_BOUND` beyond it; then
+/// lies within `room(t) = (|o + t d|_inf + t) COINCIDENT_BOUND` beyond it; then
 /// the closest such opaque hit. Kept as the minimum of a key, `t` for an
 /// opaque hit and `t + room(t)` for a pass-through one (ties to the opaque
 /// one, then to the first offered: the flat layout's list order), which
@@ -115,6 +121,7 @@ pub(crate) struct Closest {
     key: f32,
     passes: bool,
     o: Vec3,
+    d: Vec3,
     t_max: f32,
 }
 
@@ -131,6 +138,7 @@ impl Closest {
             key: f32::INFINITY,
             passes: false,
             o: ray.o,
+            d: ray.d,
             t_max,
         }
     }
@@ -140,7 +148,8 @@ impl Closest {
     #[inline(always)]
     pub(crate) fn offer(&mut self, hit: Hit, passes: bool) -> f32 {
         let key = if passes {
-            hit.t + (self.o.abs().max_element() + hit.t) * COINCIDENT_BOUND
+            let p = self.o + hit.t * self.d;
+            hit.t + (p.abs().max_element() + hit.t) * COINCIDENT_BOUND
         } else {
             hit.t
         };

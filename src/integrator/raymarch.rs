@@ -576,14 +576,18 @@ impl Lobe<'_> {
 }
 
 /// Point `i` of the Fibonacci lattice of `n` points in the unit square:
-/// `((i + 1/2) / n, frac(i / phi))`, the points the scattering function's
-/// sampling maps to the directions of [`direct_light`]'s lobe rules (under
-/// the uniform sphere map these are the spherical Fibonacci directions).
+/// `((i + 1/2) / n, frac((i + 1/2) / phi))`, the points the scattering
+/// function's sampling maps to the directions of [`direct_light`]'s lobe
+/// rules. Both coordinates are offset by half a point: with `frac(i / phi)`
+/// point 0 lay on the square's edge, which the cosine hemisphere's
+/// concentric map takes to the horizon, where it was dropped (a diffuse
+/// surface under an environment read `1 - 1/n` of its value; hostile
+/// round 7).
 fn lattice(i: u32, n: u32) -> Vec2 {
     let inv_phi = 0.618_033_988_749_894_9_f64;
     Vec2::new(
         ((i as f64 + 0.5) / n as f64) as f32,
-        (i as f64 * inv_phi).fract() as f32,
+        ((i as f64 + 0.5) * inv_phi).fract() as f32,
     )
 }
 
@@ -600,6 +604,16 @@ fn lattice(i: u32, n: u32) -> Vec2 {
 fn fibonacci_resolves(lobe: &Lobe) -> bool {
     let n = RESOLVING_DIRECTIONS;
     let w = 4.0 * std::f64::consts::PI / n as f64;
+    // A narrow peak of small weight (0.009 of HG -0.99999 in a mixture)
+    // barely moves the integral but can carry most of the light from a
+    // small lamp (hostile round 7: -76%): no peak may be denser than one
+    // Fibonacci cell's share.
+    if let Lobe::Phase { phase, .. } = lobe {
+        let peak = phase.eval_mu(1.0).max(phase.eval_mu(-1.0)) as f64;
+        if peak.is_nan() || peak * w > 1.0 {
+            return false;
+        }
+    }
     let total: f64 = (0..n)
         .map(|i| lobe.eval_pdf(fibonacci_sphere(i, n)).1 as f64 * w)
         .sum();
