@@ -219,6 +219,13 @@ impl Light {
         matches!(self, Light::Point { .. } | Light::Area(_))
     }
 
+    /// Whether the light has points to connect to ([`Light::sample_point`]
+    /// gives one): area and point lights; directional and environment
+    /// lights do not.
+    pub fn has_point(&self) -> bool {
+        matches!(self, Light::Area(_) | Light::Point { .. })
+    }
+
     /// The point [`Light::sample`] aims at for the same `u_prim` and `u`,
     /// whatever the reference point: the position of a point light, the
     /// sampled point of an area light (uniform by area); `None` for

@@ -679,6 +679,10 @@ fn direct_light(
     counters: &mut Counters,
 ) -> Rgb {
     let f = |d: Vec3| lobe.eval_pdf(d).0;
+    // Whether the Fibonacci directions resolve the lobe: once per point,
+    // and only for the lights that ask.
+    let resolved = std::cell::OnceCell::new();
+    let resolves = || *resolved.get_or_init(|| fibonacci_resolves(&lobe));
     let mut sum = Rgb::ZERO;
     let origin_for = |d: Vec3| match surface {
         Some(h) => scene.spawn(h, d, medium),
@@ -720,7 +724,7 @@ fn direct_light(
             }
             Light::Environment { radiance } => {
                 let n = rm.environment_directions;
-                if fibonacci_resolves(&lobe) {
+                if resolves() {
                     let w = 4.0 * PI / n as f32;
                     for i in 0..n {
                         let d = fibonacci_sphere(i, n);
@@ -750,7 +754,7 @@ fn direct_light(
                 // A lobe the Fibonacci directions resolve is broad enough for
                 // the centroids alone (the lattice would add its own coarse
                 // quadrature error); a sharper one gets both rules.
-                let both = !fibonacci_resolves(&lobe);
+                let both = !resolves();
                 let k = rm.light_points;
                 let prims = scene.geometry.mesh_prims(a.mesh);
                 for prim in prims {

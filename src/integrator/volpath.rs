@@ -546,10 +546,10 @@ fn path_loop<S: RadianceSink, const SURFACE_STARTS: bool>(
                                     // the segment estimator took the others'
                                     // (`inscatter::heterogeneous`).
                                     Medium::Heterogeneous(_) => {
-                                        if pick.point(scene).is_none() {
-                                            1.0
-                                        } else {
+                                        if scene.lights[pick.index].has_point() {
                                             0.0
+                                        } else {
+                                            1.0
                                         }
                                     }
                                 };
