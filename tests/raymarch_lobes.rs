@@ -166,3 +166,49 @@ radiance = 1.0
     // f32 sums of 64 terms of 0.5 / 64: exact up to a few roundings.
     assert!((got - 0.5).abs() <= 1e-5, "{got}");
 }
+
+/// A phase mixture with a sharp part of small weight (0.991 isotropic +
+/// 0.009 HG -0.99999) under a small lamp straight back along the camera
+/// ray: the sharp part carries 94% of the in-scattered light. The mixture
+/// fails the Fibonacci test, but its lattice, mapped through the mixture's
+/// sampling, put 0.6 of its 64 points in the sharp part: the marcher read
+/// +72% (0.00525 against 0.00305, hostile round 7), and with the older
+/// integral-only test -76%. Each component now gets its own rules.
+#[test]
+fn the_ray_marcher_resolves_a_sharp_component_of_small_weight() {
+    let text = r#"
+[render]
+width = 4
+height = 4
+spp = 16384
+max_depth = 1
+seed = 4
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, 0.5]
+at = [0.0, 0.0, 0.0]
+width = 0.02
+[media.m]
+type = "homogeneous"
+sigma_a = 0.5
+sigma_s = 1.0
+phase = { type = "mix", components = [{ weight = 0.991, type = "isotropic" }, { weight = 0.009, type = "hg", g = -0.99999 }] }
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+[[meshes]]
+shape = { type = "box", min = [-100.0, -100.0, -1.0], max = [100.0, 100.0, 0.0] }
+material = "null"
+interior = "m"
+[[meshes]]
+shape = { type = "quad", corner = [-0.1, -0.1, 2.0], u = [0.0, 0.2, 0.0], v = [0.2, 0.0, 0.0] }
+material = "lamp"
+"#;
+    let got = ray_march(text);
+    let (_, mc) = common::render_str(text, &Overrides::default());
+    let (mean, se) = common::image_mean_and_se(&mc.image, 0);
+    assert!(
+        (got - mean).abs() <= 4.0 * se + 5e-3 * mean,
+        "ray march {got}, volpath {mean} +- {se}"
+    );
+}

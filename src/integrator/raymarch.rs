@@ -669,6 +669,14 @@ fn first_opaque(scene: &Scene, start: Vec3, d: Vec3) -> Option<SurfaceHit> {
 /// own fixed points weighted by `f` alone: under HG 0.999 single scattering
 /// read 50% low, and the coarse companion behind `voltrace.raymarch_error`
 /// missed the lobe alike; hostile round 6, `tests/raymarch_lobes.rs`.)
+///
+/// A phase mixture the Fibonacci directions do not resolve is integrated
+/// component by component under the environment and area lights (`sum_k
+/// w_k` of each component's own rules; point and directional lights take the
+/// whole mixture): its lattice mapped through the mixture's sampling puts
+/// `w_k n` points in component `k`, and a sharp component of small weight
+/// carrying most of a small lamp's light got less than one (0.009 of HG
+/// -0.99999 read +72%, its error estimate 96%; hostile round 7).
 fn direct_light(
     scene: &Scene,
     rm: &RayMarchSettings,
@@ -676,6 +684,77 @@ fn direct_light(
     surface: Option<&SurfaceHit>,
     medium: Option<u32>,
     lobe: Lobe,
+    counters: &mut Counters,
+) -> Rgb {
+    if let Lobe::Phase {
+        phase: PhaseFunction::Mixture(mixture),
+        d_in,
+    } = lobe
+    {
+        if !fibonacci_resolves(&lobe) {
+            let mut sum = lights_by_rules(
+                scene,
+                rm,
+                p,
+                surface,
+                medium,
+                lobe,
+                LightKinds::Exact,
+                counters,
+            );
+            for (w, component) in mixture.components() {
+                let phase = PhaseFunction::from(*component);
+                let part = Lobe::Phase {
+                    phase: &phase,
+                    d_in,
+                };
+                sum += w * lights_by_rules(
+                    scene,
+                    rm,
+                    p,
+                    surface,
+                    medium,
+                    part,
+                    LightKinds::Quadrature,
+                    counters,
+                );
+            }
+            return sum;
+        }
+    }
+    lights_by_rules(
+        scene,
+        rm,
+        p,
+        surface,
+        medium,
+        lobe,
+        LightKinds::All,
+        counters,
+    )
+}
+
+/// Which of the lights [`lights_by_rules`] sums over.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum LightKinds {
+    All,
+    /// Point and directional lights (exact for any lobe).
+    Exact,
+    /// The environment and area lights (quadratures).
+    Quadrature,
+}
+
+/// [`direct_light`] of the lights of `kinds` for one lobe, by the rules
+/// described there.
+#[allow(clippy::too_many_arguments)]
+fn lights_by_rules(
+    scene: &Scene,
+    rm: &RayMarchSettings,
+    p: Vec3,
+    surface: Option<&SurfaceHit>,
+    medium: Option<u32>,
+    lobe: Lobe,
+    kinds: LightKinds,
     counters: &mut Counters,
 ) -> Rgb {
     let f = |d: Vec3| lobe.eval_pdf(d).0;
@@ -689,6 +768,10 @@ fn direct_light(
         None => RayStart::from(p),
     };
     for light in &scene.lights {
+        let exact = matches!(light, Light::Point { .. } | Light::Directional { .. });
+        if (exact && kinds == LightKinds::Quadrature) || (!exact && kinds == LightKinds::Exact) {
+            continue;
+        }
         match light {
             Light::Point {
                 position,
