@@ -6,6 +6,7 @@ use super::plot;
 use crate::error::{Error, Result};
 use crate::film::Image;
 use crate::output::{self, RenderMetadata};
+use crate::stats;
 use std::path::Path;
 
 /// Relative-MSE offset used by `compare` (as the study default).
@@ -55,6 +56,86 @@ fn correlated_hint(m: &Metrics) -> &'static str {
     } else {
         ""
     }
+}
+
+/// Family-wise significance of [`pixel_z_scan`]'s Sidak-corrected test.
+pub const PIXEL_ALPHA: f64 = 1e-3;
+
+/// A per-pixel test of `test` against `reference`, beside the whole-image
+/// bias^2 estimate (which averages over pixels and can miss a difference
+/// confined to a few of them: 80 pixels at |z| > 5 read z = 0.55 there,
+/// hostile round 6).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PixelScan {
+    /// Pixel channels tested: those with a variance estimate in either image
+    /// (a pixel of one sample has none).
+    pub tested: usize,
+    /// The largest `|z|`, `z = (x - r) / sqrt(v_x + v_r)`, and where: `(x, y,
+    /// channel)`.
+    pub worst: Option<(f64, (u32, u32, usize))>,
+    /// The two-sided Sidak threshold over `tested` at [`PIXEL_ALPHA`].
+    pub threshold: f64,
+    /// Channels beyond the threshold.
+    pub beyond: usize,
+}
+
+/// The per-pixel z-scan (see [`PixelScan`]).
+pub fn pixel_z_scan(test: &Image, reference: &Image) -> PixelScan {
+    let mut zs = Vec::new();
+    for i in 0..test.len().min(reference.len()) {
+        if test.samples.get(i) == Some(&1) {
+            continue;
+        }
+        for c in 0..3 {
+            let var = test.variance[i][c] as f64 + reference.variance[i][c] as f64;
+            if var > 0.0 && var.is_finite() {
+                let z = (test.mean[i][c] as f64 - reference.mean[i][c] as f64) / var.sqrt();
+                zs.push((z, (i as u32 % test.width, i as u32 / test.width, c)));
+            }
+        }
+    }
+    let threshold = stats::sidak_z_threshold(PIXEL_ALPHA, zs.len());
+    PixelScan {
+        tested: zs.len(),
+        worst: zs
+            .iter()
+            .copied()
+            .max_by(|a, b| a.0.abs().total_cmp(&b.0.abs())),
+        threshold,
+        beyond: zs.iter().filter(|z| z.0.abs() > threshold).count(),
+    }
+}
+
+/// The report line of a [`PixelScan`]; `spp` the test image's mean samples
+/// per pixel (below 32 the per-pixel variance estimates are too rough for
+/// the normal tail the threshold assumes).
+pub fn format_pixel_scan(s: &PixelScan, spp: f64) -> String {
+    let Some((z, (x, y, c))) = s.worst else {
+        return "per-pixel z     not tested: neither image has a variance estimate".into();
+    };
+    let verdict = if spp < 32.0 {
+        format!(
+            "{} beyond it, not judged: with fewer than 32 samples per pixel the per-pixel \
+             variance estimates are too rough for the normal tail the threshold assumes",
+            s.beyond
+        )
+    } else if s.beyond > 0 {
+        format!(
+            "{} beyond it: the images differ beyond their noise there (or those pixels' variance \
+             estimates are too small, as in heavy-tailed pixels: confirm with more samples)",
+            s.beyond
+        )
+    } else {
+        "none beyond it".into()
+    };
+    format!(
+        "per-pixel z     max |z| {:.2} at ({x}, {y}) {}, over {} pixel channels; Sidak threshold \
+         {:.2} (family-wise alpha {PIXEL_ALPHA}): {verdict}",
+        z.abs(),
+        ["R", "G", "B"][c],
+        s.tested,
+        s.threshold,
+    )
 }
 
 /// Writes the error image: a `.png` gets the false-colour per-pixel relative
@@ -165,6 +246,8 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         message: format!("{message} ({})", reference.display()),
     })?;
     println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
+    let spp = t.samples.iter().map(|&n| n as f64).sum::<f64>() / t.len().max(1) as f64;
+    println!("{}", format_pixel_scan(&pixel_z_scan(&t, &r), spp));
     for n in &notes {
         println!("{n}");
     }
@@ -205,6 +288,47 @@ mod tests {
             assert_eq!(read.variance[1][0] > 0.0, kept, "{integrator}");
             assert_eq!(notes.is_empty(), kept, "{notes:?}");
         }
+    }
+
+    /// The scan finds a difference confined to a few pixels of a large image,
+    /// which the whole-image bias^2 estimate averages away, and passes two
+    /// images that differ by their noise.
+    #[test]
+    fn the_pixel_scan_finds_a_local_difference() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let (w, h) = (128, 128);
+        let mut test = Image::new(w, h);
+        let mut reference = Image::new(w, h);
+        let sd = 0.01f32;
+        for i in 0..test.len() {
+            test.samples[i] = 64;
+            reference.samples[i] = 64;
+            for c in 0..3 {
+                // Box-Muller normals of standard deviation sd around 0.5.
+                let mut normal = || {
+                    let (u, v): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+                    ((-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()) as f32
+                };
+                test.mean[i][c] = 0.5 + sd * normal();
+                reference.mean[i][c] = 0.5 + sd * normal();
+                test.variance[i][c] = sd * sd;
+                reference.variance[i][c] = sd * sd;
+            }
+        }
+        let clean = pixel_z_scan(&test, &reference);
+        assert_eq!(clean.tested, (w * h * 3) as usize);
+        assert_eq!(clean.beyond, 0, "{clean:?}");
+        // Ten pixels 6 combined standard deviations off.
+        for k in 0..10 {
+            test.mean[k * 97][1] += 6.0 * 2f32.sqrt() * sd;
+        }
+        let m = metrics::metrics(&test, &reference, COMPARE_EPSILON).unwrap();
+        assert!(m.bias_z().abs() < 3.0, "the whole-image z {}", m.bias_z());
+        let local = pixel_z_scan(&test, &reference);
+        assert!(local.beyond >= 5, "{local:?}");
+        let text = format_pixel_scan(&local, 64.0);
+        assert!(text.contains("differ beyond their noise"), "{text}");
     }
 
     #[test]
