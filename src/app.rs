@@ -114,6 +114,22 @@ pub fn scene_attributes(scene: &Scene) -> Vec<(String, String)> {
     ]
 }
 
+/// The identity's settings lines on one line for the header, without the
+/// three it clears (`spp`, `seed` and `time_limit_s`, which have their own
+/// attributes).
+fn settings_line(lines: &[String]) -> String {
+    let cleared = ["spp: 0,", "seed: 0,", "time_limit_s: None,"];
+    lines
+        .iter()
+        .map(|l| l.trim())
+        .filter(|l| !cleared.contains(l))
+        .collect::<Vec<_>>()
+        .join(" ")
+        .replace("( ", "(")
+        .replace(", )", ")")
+        .replace(", }", " }")
+}
+
 /// The key of a `voltrace.<key>` attribute name.
 fn key(attribute: &str) -> String {
     attribute
@@ -156,6 +172,8 @@ pub fn render_metadata(
         (attributes::F32_OVERFLOW, out.overflow_pixels.to_string()),
         (attributes::SCENE_HASH, identity.scene_hash.clone()),
         (attributes::BUILD, identity.build.clone()),
+        (attributes::SETTINGS, settings_line(&identity.settings)),
+        (attributes::SETTINGS_HASH, identity.settings_hash.clone()),
     ];
     if let Some(e) = &out.raymarch_error {
         pairs.push((attributes::RAYMARCH_ERROR, e.header_value()));
@@ -239,6 +257,18 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
             "--pixel prints one pixel's estimate and writes no file: do not give --out or --crop",
         ));
     }
+    if opts.pixel.is_some()
+        && (opts.time_limit_s.is_some()
+            || opts.checkpoint.is_some()
+            || opts.resume.is_some()
+            || opts.samples.is_some()
+            || opts.shard.is_some())
+    {
+        return Err(usage(
+            "--pixel takes all the samples of one pixel at once: --time-limit, --checkpoint, \
+             --resume, --samples and --shard do not apply to it",
+        ));
+    }
     if opts.resume.is_some()
         && (opts.samples.is_some() || opts.crop.is_some() || opts.shard.is_some())
     {
@@ -266,7 +296,51 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
     if opts.pass_size == Some(PassSize::Fixed(0)) {
         return Err(usage("--samples-per-pass 0: must be >= 1 (or auto)"));
     }
+    if let Some(c) = &opts.checkpoint {
+        let npz = c
+            .extension()
+            .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("npz"));
+        if !npz {
+            return Err(usage(format!(
+                "--checkpoint {}: a checkpoint is a part file: give it the extension .npz",
+                c.display()
+            )));
+        }
+    }
     Ok(())
+}
+
+/// Refuses a `--checkpoint` path that a fresh run would overwrite at a
+/// loss: a file that is not a voltrace part or checkpoint (the scene file, a
+/// mesh, an image), or a checkpoint of unfinished work, which `--resume`
+/// continues (hostile round 8: both were overwritten without a word). A
+/// finished checkpoint may be replaced. `resume` is the file this run
+/// resumes from, which it may write back to.
+fn check_checkpoint_target(c: &Path, resume: Option<&Path>) -> Result<()> {
+    if resume == Some(c) || !c.exists() {
+        return Ok(());
+    }
+    let refuse = |why: String| {
+        Err(Error::File {
+            file: c.to_path_buf(),
+            message: format!("--checkpoint: {why}"),
+        })
+    };
+    match part::read_header(c) {
+        Err(_) => refuse(
+            "the file exists and is not a voltrace checkpoint or part file: refusing to \
+             overwrite it (name another file)"
+                .into(),
+        ),
+        Ok((meta, _)) if !meta.complete => refuse(format!(
+            "holds an unfinished render ({} of {} samples per pixel done): continue it with \
+             --resume {}, or delete the file to start over",
+            meta.spp_done[0],
+            meta.samples[1] - meta.samples[0],
+            c.display()
+        )),
+        Ok(_) => Ok(()),
+    }
 }
 
 /// Where a render starts.
@@ -361,6 +435,18 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     if opts.time_limit_s.is_some() {
         scene.settings.time_limit_s = opts.time_limit_s;
     }
+    if let (Some(asked), true) = (
+        opts.overrides.spp,
+        scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,
+    ) && !opts.quiet
+    {
+        let n = scene.settings.raymarch.subpixels;
+        eprintln!(
+            "warning: --spp {asked} does not apply to the ray marcher: its samples are the \
+             {n} x {n} sub-pixel grid (raymarch.subpixels = {n}), {} per pixel",
+            n * n
+        );
+    }
     let identity = Identity::of(&scene);
     let start = initial_state(opts, &scene, &identity)?;
     let job = start.job().clone();
@@ -386,6 +472,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     }
     if let Some(c) = &checkpoint {
         output::check_output_dir(c, "--checkpoint")?;
+        check_checkpoint_target(c, opts.resume.as_deref())?;
         if plan.files().contains(c) || plan.partial().files().contains(c) {
             return Err(usage(format!(
                 "--checkpoint {}: the same file as the output",
@@ -428,6 +515,21 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         PassSize::Whole
     });
     let tile_at_a_time = pass_size == PassSize::Whole && !needs_film;
+    if let Some(t) = scene.settings.time_limit_s {
+        let range = job.samples.end - job.samples.start;
+        let one_pass = match pass_size {
+            PassSize::Whole => true,
+            PassSize::Fixed(n) => n >= range,
+            PassSize::Auto => false,
+        };
+        if one_pass && !opts.quiet {
+            eprintln!(
+                "warning: the time limit ({t} s) is checked between passes, and this render is \
+                 one pass of {range} samples per pixel (--samples-per-pass): it will run to \
+                 the end; use --samples-per-pass auto or a smaller pass"
+            );
+        }
+    }
     let (mut out, state) = match start {
         Start::Fresh(job) if tile_at_a_time => {
             let scene = &scene;
@@ -475,6 +577,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         }
     };
     let finish = out.finish;
+    let plan_for_partials = plan.clone();
     let target = if finish == Finish::Interrupted {
         plan.partial()
     } else {
@@ -494,6 +597,20 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         &part_info,
         scene.settings.preview_exposure,
     )?;
+    if finish != Finish::Interrupted {
+        // An interrupted earlier run of this output left its image so far
+        // as NAME.partial.EXT; the finished output supersedes it, and left
+        // in place a part's leftover matched the merge's `part-*.npz` glob
+        // and overlapped the re-run task's part (hostile round 8).
+        for f in plan_for_partials.partial().files() {
+            if f.is_file() && std::fs::remove_file(&f).is_ok() && !opts.quiet {
+                eprintln!(
+                    "removed {}: an interrupted earlier run's image so far, superseded",
+                    f.display()
+                );
+            }
+        }
+    }
     if out.nonfinite > 0 && !opts.quiet {
         eprintln!(
             "warning: {} samples had non-finite radiance and were left out of their pixels \
@@ -540,8 +657,12 @@ fn write_output(
 ) -> Result<String> {
     match &plan.kind {
         OutputKind::Exr { preview } => {
-            output::write_exr(&plan.path, &out.image, meta)?;
+            // The preview first: the EXR is the data, and its replacement
+            // is the last step, so a kill between the two leaves a new
+            // preview beside the old EXR at worst, never a new EXR beside an
+            // old preview that looks like its own (hostile round 8).
             output::write_png_preview(preview, &out.image, exposure)?;
+            output::write_exr(&plan.path, &out.image, meta)?;
             Ok(format!("{} and {}", plan.path.display(), preview.display()))
         }
         OutputKind::Png => {
@@ -576,6 +697,18 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
     let plan = OutputPlan::new(&opts.out)?;
     for f in plan.files() {
         output::check_output_dir(&f, "--out")?;
+    }
+    // The output must not replace one of the parts: a retried merge would
+    // then find the merged part overlapping the others (hostile round 8).
+    if let Ok(out) = std::fs::canonicalize(&opts.out) {
+        for p in &opts.parts {
+            if std::fs::canonicalize(p).is_ok_and(|q| q == out) {
+                return Err(usage(format!(
+                    "merge: --out {} is one of the parts: name a new file",
+                    opts.out.display()
+                )));
+            }
+        }
     }
     let start = std::time::Instant::now();
     let mut merged = render::merge::merge(&opts.parts)?;

@@ -81,6 +81,13 @@ pub mod attributes {
     pub const SCENE_HASH: &str = "voltrace.scene_hash";
     /// Build id (`render::identity`).
     pub const BUILD: &str = "voltrace.build";
+    /// Every setting that changes the image, in one line (the `Debug` form of
+    /// the render settings with `spp`, `seed` and `time_limit_s` cleared,
+    /// `render::identity`): distance sampling, MIS, march steps, roulette,
+    /// jitter and the rest, which the named attributes do not all cover.
+    pub const SETTINGS: &str = "voltrace.settings";
+    /// BLAKE3 of the settings lines (`render::identity`).
+    pub const SETTINGS_HASH: &str = "voltrace.settings_hash";
     /// The ray marcher's estimate of its own quadrature error
     /// (`integrator::raymarch_error`), on complete whole-image raymarch renders.
     pub const RAYMARCH_ERROR: &str = "voltrace.raymarch_error";

@@ -136,18 +136,20 @@ impl Identity {
     /// values. `mine` and `theirs` label the two sides in the message.
     pub fn differences(&self, other: &Identity, mine: &str, theirs: &str) -> Option<String> {
         let mut d = Vec::new();
-        if self.scene_hash != other.scene_hash {
-            d.push(format!(
-                "the scene differs (geometry, materials, lights, media or camera; scene hash {} in {mine}, {} in {theirs})",
-                self.scene_hash, other.scene_hash
-            ));
-        }
+        // A setting first: a changed resolution also changes the camera
+        // (its aspect), and the setting is the cause to name.
         if self.settings_hash != other.settings_hash || self.settings != other.settings {
             d.push(settings_difference(
                 &self.settings,
                 &other.settings,
                 mine,
                 theirs,
+            ));
+        }
+        if self.scene_hash != other.scene_hash {
+            d.push(format!(
+                "the scene differs (geometry, materials, lights, media or camera; scene hash {} in {mine}, {} in {theirs})",
+                self.scene_hash, other.scene_hash
             ));
         }
         if self.seed != other.seed {
@@ -174,21 +176,45 @@ fn settings_difference(a: &[String], b: &[String], mine: &str, theirs: &str) -> 
         .zip(b)
         .position(|(x, y)| x != y)
         .unwrap_or(a.len().min(b.len()));
-    let value = |lines: &[String]| {
-        lines.get(i).map_or("(nothing)".to_string(), |l| {
-            let t = l.trim().trim_end_matches(',');
-            t.split_once(": ")
-                .map_or(t, |(_, v)| v)
-                .trim_end_matches(" {")
-                .to_string()
-        })
-    };
+    let key = key_path(a, i);
+    let value = |lines: &[String]| setting_value(lines, i, &key);
     format!(
-        "setting {} differs ({} in {mine}, {} in {theirs})",
-        key_path(a, i),
+        "setting {key} differs ({} in {mine}, {} in {theirs})",
         value(a),
         value(b)
     )
+}
+
+/// The value on line `i` of a pretty-`Debug` rendering, for a message: an
+/// `Option` spread over lines (`Some(`, `2,`, `),`) is read whole and shown
+/// as its content, `None` as `unlimited` for `max_depth` and `none`
+/// otherwise (hostile round 8: "Some( in this run, None in the checkpoint").
+fn setting_value(lines: &[String], i: usize, key: &str) -> String {
+    let Some(l) = lines.get(i) else {
+        return "(nothing)".into();
+    };
+    let t = l.trim().trim_end_matches(',');
+    let v = t.split_once(": ").map_or(t, |(_, v)| v);
+    if v == "Some(" {
+        let inner: Vec<&str> = lines[i + 1..]
+            .iter()
+            .map(|l| l.trim().trim_end_matches(','))
+            .take_while(|t| *t != ")")
+            .collect();
+        return inner.join(" ");
+    }
+    if let Some(inner) = v.strip_prefix("Some(").and_then(|r| r.strip_suffix(')')) {
+        return inner.to_string();
+    }
+    if v == "None" {
+        return if key.ends_with("max_depth") {
+            "unlimited"
+        } else {
+            "none"
+        }
+        .into();
+    }
+    v.trim_end_matches(" {").to_string()
 }
 
 /// The dotted key of line `i` of a pretty-`Debug` rendering: the keys of the
@@ -257,6 +283,20 @@ mod tests {
         let d = a.differences(&e, "x", "y").unwrap();
         assert!(
             d.contains("setting raymarch.step differs (0.02 in x, 0.5 in y)"),
+            "{d}"
+        );
+        // An Option spread over lines is read whole (hostile round 8).
+        let f = Identity::of(&scene(&Overrides {
+            max_depth: Some(Some(2)),
+            ..Default::default()
+        }));
+        let g = Identity::of(&scene(&Overrides {
+            max_depth: Some(None),
+            ..Default::default()
+        }));
+        let d = f.differences(&g, "x", "y").unwrap();
+        assert!(
+            d.contains("setting max_depth differs (2 in x, unlimited in y)"),
             "{d}"
         );
     }

@@ -152,9 +152,23 @@ fn check_coverage(cover: &[Coverage<'_>], width: u32, height: u32, spp: u32) -> 
                 }
                 if a < next {
                     let other = last.map_or(String::new(), |j| name(cover[j].path));
+                    // An interrupted run's image so far (NAME.partial.npz)
+                    // beside the re-run's finished part: say which to drop.
+                    let leftover = last
+                        .into_iter()
+                        .chain([i])
+                        .map(|j| cover[j].path)
+                        .find(|p| p.to_string_lossy().ends_with(".partial.npz"))
+                        .map_or(String::new(), |p| {
+                            format!(
+                                "; {} is what an interrupted run had rendered so far: if its \
+                                 task was re-run to the end, delete it",
+                                name(p)
+                            )
+                        });
                     return Err(usage(format!(
                         "merge: sample indices {a}..{} of {} are in both {other} and {} \
-                         (overlapping parts)",
+                         (overlapping parts){leftover}",
                         next.min(b),
                         cell(),
                         name(cover[i].path)

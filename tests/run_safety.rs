@@ -1,0 +1,200 @@
+//! Long and split runs that could lose work or mislead (hostile round 8,
+//! 2026-12-24): a `--checkpoint` path overwrote any file (the scene file, an
+//! image) and any unfinished checkpoint; `merge` could write over one of its
+//! parts; an interrupted shard's leftover `part-I.partial.npz` matched the
+//! merge's glob after the task was re-run; a time limit that cannot act, or
+//! `--spp` under the ray marcher, were ignored without a word; and settings
+//! that change the image were missing from the EXR header. Each test fails
+//! at the parent commit.
+
+mod common;
+
+use common::{bytes, exr_attribute, run_err, run_ok, tmp_dir};
+use voltrace::output::attributes;
+
+const BASE: [&str; 8] = [
+    "render",
+    "--resolution",
+    "8,6",
+    "--threads",
+    "1",
+    "--no-timings",
+    "--spp",
+    "8",
+];
+
+fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = base.to_vec();
+    v.extend_from_slice(extra);
+    v
+}
+
+#[test]
+fn a_checkpoint_path_never_overwrites_what_is_not_a_finished_checkpoint() {
+    let d = tmp_dir("run_safety_checkpoint");
+    // Not a part file's extension: refused before rendering.
+    let e = run_err(
+        &d,
+        &with(&BASE, &["--out", "a.exr", "--checkpoint", "scene.toml"]),
+    );
+    assert!(e.contains("extension .npz"), "{e}");
+    // An existing file that is not a checkpoint stays as it was.
+    std::fs::write(d.join("keep.npz"), b"precious").unwrap();
+    let e = run_err(
+        &d,
+        &with(&BASE, &["--out", "a.exr", "--checkpoint", "keep.npz"]),
+    );
+    assert!(e.contains("not a voltrace checkpoint"), "{e}");
+    assert_eq!(bytes(&d.join("keep.npz")), b"precious");
+    // An unfinished checkpoint (a time limit stops after the first pass of
+    // one sample) is kept for --resume, which then finishes it.
+    run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--out",
+                "b.exr",
+                "--checkpoint",
+                "c.npz",
+                "--time-limit",
+                "1e-9",
+                "--samples-per-pass",
+                "1",
+            ],
+        ),
+    );
+    let before = bytes(&d.join("c.npz"));
+    let e = run_err(
+        &d,
+        &with(&BASE, &["--out", "b.exr", "--checkpoint", "c.npz"]),
+    );
+    assert!(
+        e.contains("unfinished render") && e.contains("--resume c.npz"),
+        "{e}"
+    );
+    assert_eq!(bytes(&d.join("c.npz")), before);
+    run_ok(&d, &with(&BASE, &["--out", "b.exr", "--resume", "c.npz"]));
+    // A finished checkpoint may be replaced by a fresh run.
+    run_ok(
+        &d,
+        &with(&BASE, &["--out", "b.exr", "--checkpoint", "c.npz"]),
+    );
+}
+
+#[test]
+fn merge_does_not_write_over_one_of_its_parts() {
+    let d = tmp_dir("run_safety_merge");
+    run_ok(&d, &with(&BASE, &["--samples", "0..4", "--out", "a.npz"]));
+    run_ok(&d, &with(&BASE, &["--samples", "4..8", "--out", "b.npz"]));
+    let a = bytes(&d.join("a.npz"));
+    let e = run_err(&d, &["merge", "a.npz", "b.npz", "--out", "a.npz"]);
+    assert!(e.contains("is one of the parts"), "{e}");
+    assert_eq!(bytes(&d.join("a.npz")), a);
+    run_ok(&d, &["merge", "a.npz", "b.npz", "--out", "m.exr"]);
+}
+
+/// A finished re-run of a task removes what an interrupted run of the same
+/// output left (`NAME.partial.npz`), so the merge's `part-*.npz` sees one
+/// part per task. The leftover is made here by copying a part (an
+/// interrupted run writes the same kind of file).
+#[test]
+fn a_finished_rerun_removes_the_interrupted_runs_leftover() {
+    let d = tmp_dir("run_safety_partial");
+    run_ok(&d, &with(&BASE, &["--shard", "0/2", "--out", "part-0.npz"]));
+    run_ok(&d, &with(&BASE, &["--shard", "1/2", "--out", "part-1.npz"]));
+    std::fs::copy(d.join("part-1.npz"), d.join("part-1.partial.npz")).unwrap();
+    let e = run_err(
+        &d,
+        &[
+            "merge",
+            "part-0.npz",
+            "part-1.npz",
+            "part-1.partial.npz",
+            "--out",
+            "m.exr",
+        ],
+    );
+    assert!(e.contains("overlapping") && e.contains("delete it"), "{e}");
+    run_ok(&d, &with(&BASE, &["--shard", "1/2", "--out", "part-1.npz"]));
+    assert!(!d.join("part-1.partial.npz").exists());
+    run_ok(&d, &["merge", "part-0.npz", "part-1.npz", "--out", "m.exr"]);
+}
+
+#[test]
+fn flags_that_cannot_act_are_said_to_or_refused() {
+    let d = tmp_dir("run_safety_flags");
+    let e = run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--out",
+                "a.exr",
+                "--time-limit",
+                "1",
+                "--samples-per-pass",
+                "all",
+            ],
+        ),
+    );
+    assert!(e.contains("warning: the time limit"), "{e}");
+    let e = run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--out",
+                "b.exr",
+                "--integrator",
+                "raymarch",
+                "--step",
+                "0.2",
+            ],
+        ),
+    );
+    assert!(
+        e.contains("--spp 8 does not apply to the ray marcher"),
+        "{e}"
+    );
+    let e = run_err(&d, &["render", "--pixel", "0,0", "--time-limit", "1"]);
+    assert!(e.contains("do not apply"), "{e}");
+}
+
+#[test]
+fn the_header_records_every_setting_that_changes_the_image() {
+    let d = tmp_dir("run_safety_header");
+    let scene = common::scenes_dir().join("smoke.toml");
+    let scene = scene.to_str().unwrap();
+    let mut settings = Vec::new();
+    for (name, extra) in [
+        ("a.exr", &[][..]),
+        ("b.exr", &["--distance-sampling", "equiangular"][..]),
+        ("c.exr", &["--nee-mis", "null-scattering"][..]),
+        (
+            "d.exr",
+            &["--transmittance", "ray-march", "--march-step", "0.2"][..],
+        ),
+    ] {
+        let mut args = with(&BASE, &[scene, "--out", name]);
+        args.extend_from_slice(extra);
+        run_ok(&d, &args);
+        let s = exr_attribute(&d.join(name), attributes::SETTINGS).expect("settings attribute");
+        assert!(
+            exr_attribute(&d.join(name), attributes::SETTINGS_HASH).is_some(),
+            "{name}"
+        );
+        settings.push(s);
+    }
+    assert!(
+        settings[1].contains("distance_sampling: Equiangular"),
+        "{}",
+        settings[1]
+    );
+    assert!(settings[3].contains("step: 0.2"), "{}", settings[3]);
+    for i in 0..settings.len() {
+        for j in 0..i {
+            assert_ne!(settings[i], settings[j], "renders {i} and {j}");
+        }
+    }
+}
