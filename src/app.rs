@@ -310,6 +310,19 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
     Ok(())
 }
 
+/// Whether two paths name the same file, however spelled (`./o.npz`,
+/// `$PWD/o.npz`, `sub/../o.npz`): their folders compared canonically, then
+/// the names (the files need not exist; hostile round 8: a checkpoint at
+/// `./o.npz` beside `--out o.npz` was overwritten by the output).
+fn same_file_path(a: &Path, b: &Path) -> bool {
+    let canonical = |p: &Path| {
+        let dir = output::parent_dir(p);
+        let dir = std::fs::canonicalize(&dir).unwrap_or(dir);
+        p.file_name().map(|n| dir.join(n))
+    };
+    a == b || (canonical(a).is_some() && canonical(a) == canonical(b))
+}
+
 /// Refuses a `--checkpoint` path that a fresh run would overwrite at a
 /// loss: a file that is not a voltrace part or checkpoint (the scene file, a
 /// mesh, an image), or a checkpoint of unfinished work, which `--resume`
@@ -317,7 +330,7 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
 /// finished checkpoint may be replaced. `resume` is the file this run
 /// resumes from, which it may write back to.
 fn check_checkpoint_target(c: &Path, resume: Option<&Path>) -> Result<()> {
-    if resume == Some(c) || !c.exists() {
+    if resume.is_some_and(|r| same_file_path(r, c)) || !c.exists() {
         return Ok(());
     }
     let refuse = |why: String| {
@@ -473,7 +486,14 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     if let Some(c) = &checkpoint {
         output::check_output_dir(c, "--checkpoint")?;
         check_checkpoint_target(c, opts.resume.as_deref())?;
-        if plan.files().contains(c) || plan.partial().files().contains(c) {
+        let same = |f: &PathBuf| same_file_path(f, c);
+        // A part resumed in place (`--resume P --out P`, P a part file) is
+        // the one case where they may be one file: the part written last is
+        // itself resumable.
+        let in_place = plan.kind == OutputKind::Part
+            && opts.resume.as_deref() == Some(c.as_path())
+            && same_file_path(&plan.path, c);
+        if !in_place && (plan.files().iter().any(same) || plan.partial().files().iter().any(same)) {
             return Err(usage(format!(
                 "--checkpoint {}: the same file as the output",
                 c.display()
@@ -515,18 +535,28 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         PassSize::Whole
     });
     let tile_at_a_time = pass_size == PassSize::Whole && !needs_film;
-    if let Some(t) = scene.settings.time_limit_s {
-        let range = job.samples.end - job.samples.start;
-        let one_pass = match pass_size {
-            PassSize::Whole => true,
-            PassSize::Fixed(n) => n >= range,
-            PassSize::Auto => false,
-        };
-        if one_pass && !opts.quiet {
+    let mut checkpoint_error: Option<Error> = None;
+    // Time limits and periodic checkpoints act between passes.
+    let range = job.samples.end - job.samples.start;
+    let one_pass = match pass_size {
+        PassSize::Whole => true,
+        PassSize::Fixed(n) => n >= range,
+        PassSize::Auto => false,
+    };
+    if one_pass && !opts.quiet {
+        if let Some(t) = scene.settings.time_limit_s {
             eprintln!(
                 "warning: the time limit ({t} s) is checked between passes, and this render is \
                  one pass of {range} samples per pixel (--samples-per-pass): it will run to \
                  the end; use --samples-per-pass auto or a smaller pass"
+            );
+        }
+        if let (Some(e), Some(_)) = (opts.checkpoint_every_s, &checkpoint) {
+            eprintln!(
+                "warning: periodic checkpoints (--checkpoint-every {e}) are written between \
+                 passes, and this render is one pass of {range} samples per pixel: only the \
+                 final (or interrupted) checkpoint will be written; use --samples-per-pass \
+                 auto or a smaller pass"
             );
         }
     }
@@ -545,9 +575,18 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                 Start::Resumed(state) => state,
             };
             let finish = {
-                let mut write_checkpoint = |s: &RenderState| match &checkpoint {
-                    Some(c) => part::write(c, s, &checkpoint_info),
-                    None => Ok(()),
+                // A checkpoint is a safety net: one that cannot be written
+                // (a full disk) is warned about, and the render goes on
+                // (hostile round 8: the render aborted and wrote nothing).
+                let quiet = opts.quiet;
+                let mut write_checkpoint = |s: &RenderState| {
+                    if let Some(c) = &checkpoint
+                        && let Err(e) = part::write(c, s, &checkpoint_info)
+                        && !quiet
+                    {
+                        eprintln!("warning: periodic checkpoint not written ({e}); rendering on");
+                    }
+                    Ok(())
                 };
                 let mut controls = Controls {
                     time_limit_s: scene.settings.time_limit_s,
@@ -563,8 +602,12 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                     render::pass::run(scene, state, &mut controls, progress)
                 })??
             };
-            if let Some(c) = &checkpoint {
-                part::write(c, &state, &checkpoint_info)?;
+            // The final checkpoint's failure does not cost the image: it is
+            // reported once the image is written.
+            if let Some(c) = &checkpoint
+                && let Err(e) = part::write(c, &state, &checkpoint_info)
+            {
+                checkpoint_error = Some(e);
             }
             let out = state.output(finish);
             if plan.kind != OutputKind::Part {
@@ -620,10 +663,17 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     }
     if !opts.quiet {
         eprintln!("{}", render::summary(&scene, &out));
-        if let Some(c) = &checkpoint {
+        if let Some(c) = &checkpoint
+            && checkpoint_error.is_none()
+        {
             eprintln!("checkpoint {}", c.display());
         }
         eprintln!("wrote {written}");
+    }
+    if let Some(e) = checkpoint_error {
+        return Err(Error::Usage(format!(
+            "the checkpoint could not be written ({e}); the render's output was: {written}"
+        )));
     }
     match (finish, sigs.and_then(|s| s.received())) {
         (Finish::Interrupted, sig) => {

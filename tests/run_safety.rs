@@ -198,3 +198,55 @@ fn the_header_records_every_setting_that_changes_the_image() {
         }
     }
 }
+
+/// The output and the checkpoint are compared as files, not as strings, and
+/// a time-limited part is named by the merge as incomplete, finished in
+/// place by `--resume P --out P`, and then merges to the one-piece render.
+#[test]
+fn paths_are_compared_as_files_and_incomplete_parts_are_named() {
+    let d = tmp_dir("run_safety_same_file");
+    let e = run_err(
+        &d,
+        &with(&BASE, &["--out", "p.npz", "--checkpoint", "./p.npz"]),
+    );
+    assert!(e.contains("the same file as the output"), "{e}");
+    let shard = |i: &'static str, extra: &[&'static str]| {
+        let mut a = with(&BASE, &["--shard", i, "--samples-per-pass", "1"]);
+        a.extend_from_slice(extra);
+        a
+    };
+    run_ok(
+        &d,
+        &shard("0/2", &["--out", "p0.npz", "--time-limit", "1e-9"]),
+    );
+    run_ok(&d, &shard("1/2", &["--out", "p1.npz"]));
+    let e = run_err(&d, &["merge", "p0.npz", "p1.npz", "--out", "m.exr"]);
+    assert!(
+        e.contains("incomplete parts: p0.npz holds 1 of its 4")
+            && e.contains("--resume p0.npz --out p0.npz"),
+        "{e}"
+    );
+    run_ok(&d, &with(&BASE, &["--resume", "p0.npz", "--out", "p0.npz"]));
+    run_ok(&d, &["merge", "p0.npz", "p1.npz", "--out", "m.exr"]);
+    run_ok(&d, &with(&BASE, &["--out", "whole.exr"]));
+    let (a, _) = voltrace::output::read_exr(&d.join("m.exr")).unwrap();
+    let (b, _) = voltrace::output::read_exr(&d.join("whole.exr")).unwrap();
+    assert_eq!(a.mean, b.mean);
+    let e = run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--out",
+                "w.exr",
+                "--checkpoint",
+                "w.npz",
+                "--checkpoint-every",
+                "1",
+                "--samples-per-pass",
+                "all",
+            ],
+        ),
+    );
+    assert!(e.contains("warning: periodic checkpoints"), "{e}");
+}

@@ -117,20 +117,32 @@ pub fn shard_range(index: u32, count: u32, spp: u32) -> Result<Range<u32>, Strin
             "shard {index}/{count}: the index must be below the count (indices start at 0)"
         ));
     }
-    let a = (index as u64 * spp as u64 / count as u64) as u32;
-    let b = ((index as u64 + 1) * spp as u64 / count as u64) as u32;
-    if a == b {
+    // Every task of such a split fails alike, not only those left empty: in
+    // a job array the others would spend their compute on a render whose
+    // merge can never run (hostile round 8: 8 of 9 tasks succeeded).
+    if count > spp {
         return Err(format!(
-            "shard {index}/{count}: {count} shards of {spp} samples per pixel leave this one \
+            "shard {index}/{count}: {count} shards of {spp} samples per pixel leave some \
              empty; use at most {spp} shards"
         ));
     }
+    let a = (index as u64 * spp as u64 / count as u64) as u32;
+    let b = ((index as u64 + 1) * spp as u64 / count as u64) as u32;
     Ok(a..b)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn more_shards_than_samples_fail_in_every_task() {
+        for i in 0..9 {
+            let e = shard_range(i, 9, 8).unwrap_err();
+            assert!(e.contains("at most 8 shards"), "{e}");
+        }
+        assert_eq!(shard_range(7, 8, 8), Ok(7..8));
+    }
 
     #[test]
     fn shards_partition_the_range() {
@@ -144,7 +156,7 @@ mod tests {
             assert_eq!(next, spp);
         }
         assert!(shard_range(2, 8, 4).is_err());
-        assert!(shard_range(3, 8, 4).is_ok());
+        assert!(shard_range(3, 8, 4).is_err());
         assert!(shard_range(8, 8, 64).is_err());
         assert!(shard_range(0, 0, 64).is_err());
     }

@@ -104,7 +104,35 @@ fn plan<'a>(paths: &'a [PathBuf]) -> Result<(Vec<Meta>, Vec<Coverage<'a>>), Erro
             )));
         }
     }
-    check_coverage(&cover, first.width, first.height, first.spp)?;
+    check_coverage(&cover, first.width, first.height, first.spp).map_err(|e| {
+        // Samples in no part are often those an incomplete part has yet to
+        // take (a time limit or an interruption): name it, rather than let
+        // the message suggest a missing task (hostile round 8).
+        let incomplete: Vec<String> = metas
+            .iter()
+            .zip(paths)
+            .filter(|(m, _)| !m.complete)
+            .map(|(m, p)| {
+                format!(
+                    "{} holds {} of its {} samples per pixel (sample indices {}..{}; `voltrace \
+                     render {} --resume {p} --out {p}` finishes it)",
+                    name(p),
+                    m.spp_done[0],
+                    m.samples[1] - m.samples[0],
+                    m.samples[0],
+                    m.samples[1],
+                    m.scene_file,
+                    p = name(p)
+                )
+            })
+            .collect();
+        match e {
+            Error::Usage(text) if !incomplete.is_empty() && text.contains("in no part") => usage(
+                format!("{text}; incomplete parts: {}", incomplete.join("; ")),
+            ),
+            e => e,
+        }
+    })?;
     Ok((metas, cover))
 }
 

@@ -9,6 +9,7 @@
 
 use std::io::{Read, Seek, Write};
 
+use std::mem::ManuallyDrop;
 use zip::write::SimpleFileOptions;
 use zip::{CompressionMethod, ZipArchive, ZipWriter};
 
@@ -70,8 +71,14 @@ fn header<T: Element>(shape: &[usize]) -> Vec<u8> {
 }
 
 /// Writes an `.npz` archive entry by entry.
+///
+/// The zip writer is never dropped unfinished: its `Drop` finalises the
+/// archive and, when that fails (a full disk), prints its own `Debug` line to
+/// stderr, glued before voltrace's error (hostile round 8). An archive left
+/// unfinished by an error is abandoned instead (the caller removes the file;
+/// the writer's small bookkeeping is leaked, on that error path only).
 pub struct NpzWriter<W: Write + Seek> {
-    zip: ZipWriter<W>,
+    zip: ManuallyDrop<ZipWriter<W>>,
 }
 
 fn zip_err(e: zip::result::ZipError) -> std::io::Error {
@@ -82,7 +89,7 @@ impl<W: Write + Seek> NpzWriter<W> {
     /// A new archive written to `w`.
     pub fn new(w: W) -> Self {
         Self {
-            zip: ZipWriter::new(w),
+            zip: ManuallyDrop::new(ZipWriter::new(w)),
         }
     }
 
@@ -144,7 +151,7 @@ impl<W: Write + Seek> NpzWriter<W> {
 
     /// Finishes the archive (writes the central directory).
     pub fn finish(self) -> std::io::Result<W> {
-        self.zip.finish().map_err(zip_err)
+        ManuallyDrop::into_inner(self.zip).finish().map_err(zip_err)
     }
 }
 
