@@ -21,7 +21,7 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
          RMSE            {:.6e}\n\
          relative MSE    {:.6e}   (mean of e^2 / (r^2 + {eps}))\n\
          MAE             {:.6e}\n\
-         mean error      {:+.6e}   (test - reference)\n\
+         mean error      {:+.6e}   (test - reference; z = {:.2} from the spread over pixels)\n\
          max |error|     {:.6e}\n\
          bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; {}){}",
         test.width,
@@ -32,6 +32,7 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
         m.rel_mse,
         m.mae,
         m.mean_error,
+        m.mean_error_z(),
         m.max_abs_error,
         m.bias2,
         m.bias2_se,

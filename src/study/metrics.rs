@@ -17,6 +17,12 @@
 //!   terms (averaged over channels, which share random numbers; pixels use
 //!   independent streams), so `bias2 / se` is a z-score. Pixels of exactly
 //!   one sample (no variance estimate) are left out; `NaN` if none is left;
+//! - the mean error `mean(e)` and its standard error from the spread of the
+//!   per-pixel errors (averaged over channels, as above): `mean(e) / se` is a
+//!   z-score (a one-sample t statistic over pixels) that sees a bias of one
+//!   sign in every pixel long before `bias2` does, whose power against such a
+//!   bias `b` is weaker by about `sqrt(2 v) / b` (hostile round 8: fixed-step
+//!   marching +0.36% read bias2 z 1.9, mean-error z 5.0);
 //! - efficiency `1 / (MSE * time)` (Veach's efficiency of a Monte Carlo
 //!   estimator, 1997 thesis, section 2.4: inverse variance per unit cost).
 //!
@@ -41,6 +47,9 @@ pub struct Metrics {
     pub mean_error: f64,
     /// Largest `|e|` over pixels and channels.
     pub max_abs_error: f64,
+    /// Standard error of `mean_error`, from the spread of the per-pixel
+    /// channel-averaged errors.
+    pub mean_error_se: f64,
     /// Squared-bias estimate `mean(e^2 - v_x - v_r)` (may be negative).
     pub bias2: f64,
     /// Standard error of `bias2`.
@@ -51,6 +60,11 @@ impl Metrics {
     /// `bias2 / bias2_se` (0 when both are 0, infinite when only the error is).
     pub fn bias_z(&self) -> f64 {
         z_of(self.bias2, self.bias2_se)
+    }
+
+    /// `mean_error / mean_error_se` (signed; 0 when both are 0).
+    pub fn mean_error_z(&self) -> f64 {
+        z_of(self.mean_error, self.mean_error_se)
     }
 }
 
@@ -134,6 +148,12 @@ pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, Str
             / 3.0
     });
     let (bias2, bias2_se) = mean_se(terms);
+    let (_, mean_error_se) = mean_se(
+        test.mean
+            .iter()
+            .zip(&reference.mean)
+            .map(|(x, r)| (0..3).map(|c| x[c] as f64 - r[c] as f64).sum::<f64>() / 3.0),
+    );
     let mse = se2 / n;
     Ok(Metrics {
         mse,
@@ -141,6 +161,7 @@ pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, Str
         rel_mse: rel / n,
         mae: abs / n,
         mean_error: sum / n,
+        mean_error_se,
         max_abs_error: max,
         bias2,
         bias2_se,
@@ -366,6 +387,37 @@ mod tests {
         assert_eq!(m.bias_z(), f64::INFINITY);
         let same = metrics(&r, &r, 0.01).unwrap();
         assert_eq!((same.mse, same.rel_mse, same.bias_z()), (0.0, 0.0, 0.0));
+    }
+
+    /// A bias of one sign in every pixel, a fifteenth of the per-pixel noise:
+    /// the squared-bias z cannot see it at 10^4 pixels, the mean-error z
+    /// does; and without the bias neither fires.
+    #[test]
+    fn a_uniform_bias_below_the_noise_is_seen_by_the_mean_error() {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
+        let (sd, n) = (0.03f32, 10_000usize);
+        let mut noise = || {
+            let (u, v): (f64, f64) = (rng.random_range(1e-12..1.0), rng.random());
+            ((-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()) as f32 * sd
+        };
+        let reference = image(100, 100, |_| [0.5; 3]);
+        for (b, flagged) in [(0.0f32, false), (sd / 15.0, true)] {
+            let mut x = image(100, 100, |_| [0.5; 3]);
+            for i in 0..n {
+                let e = noise();
+                x.mean[i] = [0.5 + b + e; 3];
+                x.variance[i] = [sd * sd; 3];
+            }
+            let m = metrics(&x, &reference, 0.01).unwrap();
+            assert!(m.bias_z() < 3.0, "b {b}: bias2 z {}", m.bias_z());
+            assert_eq!(
+                m.mean_error_z().abs() > 4.0,
+                flagged,
+                "b {b}: z {}",
+                m.mean_error_z()
+            );
+        }
     }
 
     #[test]

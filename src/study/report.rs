@@ -223,24 +223,28 @@ pub fn markdown(input: &ReportInput) -> String {
          `rel.` is relative to the best configuration. The slopes are least-squares fits of log RMSE \
          against log spp over all points and over the last two (about -0.5 for an unbiased \
          estimator; a biased one flattens towards 0). `bias z` is the squared-bias estimate over \
-         its standard error at the largest budget; `biased` when it exceeds {:.2} (one-sided, \
-         family-wise significance {} over {} configurations, Sidak).\n\n\
-         | configuration | spp | wall (s) | CPU (s) | RMSE | rel. MSE | efficiency | rel. | lookups / path | slope | tail slope | bias z | biased |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|",
+         its standard error at the largest budget, `mean z` the mean error over its standard \
+         error there (the spread of the per-pixel errors; it sees a bias of one sign in every \
+         pixel that the squared bias, at this noise, cannot); `biased` when `bias z` exceeds \
+         {:.2} or `|mean z|` exceeds {:.2} (one-sided and two-sided, family-wise significance {} \
+         over the two tests of {} configurations, Sidak).\n\n\
+         | configuration | spp | wall (s) | CPU (s) | RMSE | rel. MSE | efficiency | rel. | lookups / path | slope | tail slope | bias z | mean z | biased |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         kind.name(),
         budget_text(budget),
         threshold,
+        results::mean_error_threshold(threshold),
         d.metrics.bias_alpha,
         d.configurations.len()
     );
     for (c, pts, sm) in &summaries {
         let Some(p) = pts.iter().find(|p| p.point == ip) else {
-            let _ = writeln!(s, "| {} | (not measured) |||||||||||| ", c.label());
+            let _ = writeln!(s, "| {} | (not measured) ||||||||||||| ", c.label());
             continue;
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             c.label(),
             budget_text(p.spp),
             sig3(p.wall_s),
@@ -257,6 +261,7 @@ pub fn markdown(input: &ReportInput) -> String {
             opt(sm.slope_spp),
             opt(sm.slope_tail),
             opt(sm.bias_z),
+            opt(sm.mean_error_z),
             match sm.biased {
                 Some(true) => "**yes**",
                 Some(false) => "no",

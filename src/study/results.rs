@@ -108,6 +108,9 @@ pub struct Row {
     /// Standard error of `bias2`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub bias2_se: f64,
+    /// Standard error of `mean_error` (from the spread over pixels).
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub mean_error_se: f64,
     /// Efficiency `1 / (mse * wall_s)`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub efficiency: f64,
@@ -135,6 +138,9 @@ pub struct Row {
     pub point_bias2_se: Option<f64>,
     /// Point: `point_bias2 / point_bias2_se`.
     pub point_bias_z: Option<f64>,
+    /// Point: the repeats' mean error over its standard error.
+    #[serde(default)]
+    pub point_mean_error_z: Option<f64>,
     /// Configuration: slope of log RMSE against log spp (-0.5 if unbiased).
     pub cfg_slope_spp: Option<f64>,
     /// Configuration: slope of log RMSE against log wall time.
@@ -147,7 +153,11 @@ pub struct Row {
     pub cfg_time_to_target_how: String,
     /// Configuration: bias z-score at its largest complete budget point.
     pub cfg_bias_z: Option<f64>,
-    /// Configuration: whether `cfg_bias_z` exceeds the Sidak threshold.
+    /// Configuration: the mean-error z at the largest complete point.
+    #[serde(default)]
+    pub cfg_mean_error_z: Option<f64>,
+    /// Configuration: whether `cfg_bias_z` or `|cfg_mean_error_z|` exceeds
+    /// its Sidak threshold.
     pub cfg_biased: Option<bool>,
     /// Fingerprint of everything the row's value depends on.
     pub key: String,
@@ -224,6 +234,8 @@ pub struct Point {
     pub rmse_range: (f64, f64),
     /// Pooled squared-bias estimate and its standard error.
     pub bias2: (f64, f64),
+    /// Mean error over the repeats and its standard error.
+    pub mean_error: (f64, f64),
     /// Mean density lookups per path.
     pub lookups_per_path: f64,
     /// Across-repeat variance, if computed.
@@ -247,6 +259,10 @@ impl Point {
             return if self.mse > 0.0 { f64::INFINITY } else { 0.0 };
         }
         metrics::z_of(self.bias2.0, self.bias2.1)
+    }
+    /// Mean-error z-score (signed).
+    pub fn mean_error_z(&self) -> f64 {
+        metrics::z_of(self.mean_error.0, self.mean_error.1)
     }
 }
 
@@ -287,6 +303,14 @@ pub fn points(rows: &[Row], config: &str, repeats: u32) -> Vec<Point> {
                     rmse.iter().copied().fold(f64::NEG_INFINITY, f64::max),
                 ),
                 bias2: (f(&|r| r.bias2), se),
+                mean_error: (
+                    f(&|r| r.mean_error),
+                    rs.iter()
+                        .map(|r| r.mean_error_se.powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                        / k,
+                ),
                 lookups_per_path: f(&|r| r.density_lookups as f64 / r.paths.max(1) as f64),
                 variance_repeats: rs[0].point_variance_repeats,
             })
@@ -311,7 +335,10 @@ pub struct ConfigSummary {
     /// Bias z-score at the largest complete point (`None` if it has no
     /// variance estimate, e.g. a deterministic integrator).
     pub bias_z: Option<f64>,
-    /// Whether the bias z-score exceeds `threshold`.
+    /// Mean-error z-score at the largest complete point (signed).
+    pub mean_error_z: Option<f64>,
+    /// Whether the bias z-score exceeds `threshold`, or the mean-error
+    /// z-score's magnitude the two-sided threshold of the same significance.
     pub biased: Option<bool>,
 }
 
@@ -323,7 +350,12 @@ pub fn summarize(config: &str, points: &[Point], target: f64, threshold: f64) ->
     let rel: Vec<(f64, f64)> = points.iter().map(|p| (p.wall_s, p.rel_mse)).collect();
     let last = points.last();
     let bias_z = last.map(|p| p.bias_z()).filter(|z| !z.is_nan());
-    let biased = bias_z.map(|z| z > threshold);
+    let mean_error_z = last.map(|p| p.mean_error_z()).filter(|z| !z.is_nan());
+    let two_sided = mean_error_threshold(threshold);
+    let biased = match (bias_z, mean_error_z) {
+        (None, None) => None,
+        (b, m) => Some(b.is_some_and(|z| z > threshold) || m.is_some_and(|z| z.abs() > two_sided)),
+    };
     // A biased estimator's error has a floor: no extrapolation past the
     // measured budgets.
     let max_time = rel.iter().map(|p| p.0).fold(0.0f64, f64::max);
@@ -338,14 +370,23 @@ pub fn summarize(config: &str, points: &[Point], target: f64, threshold: f64) ->
             .flatten(),
         time_to_target,
         bias_z,
+        mean_error_z,
         biased,
     }
 }
 
-/// One-sided z threshold of the bias test: family-wise significance `alpha`
-/// over `configs` configurations (Sidak).
+/// The two-sided threshold of the mean-error test at the per-test
+/// significance of the one-sided squared-bias `threshold`.
+pub fn mean_error_threshold(threshold: f64) -> f64 {
+    let a = 1.0 - crate::stats::normal_cdf(threshold);
+    crate::stats::normal_quantile(1.0 - 0.5 * a)
+}
+
+/// One-sided z threshold of the squared-bias test: family-wise significance
+/// `alpha` over two tests (squared bias and mean error) per configuration of
+/// `configs` (Sidak).
 pub fn bias_threshold(alpha: f64, configs: usize) -> f64 {
-    crate::stats::normal_quantile(1.0 - crate::stats::sidak(alpha, configs))
+    crate::stats::normal_quantile(1.0 - crate::stats::sidak(alpha, 2 * configs))
 }
 
 /// Recomputes every `point_*` (except the across-repeat image statistics,
@@ -366,6 +407,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
         r.point_bias2 = None;
         r.point_bias2_se = None;
         r.point_bias_z = None;
+        r.point_mean_error_z = None;
     }
     for (c, pts) in &all {
         let s = summarize(c, pts, target, threshold);
@@ -380,6 +422,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
                 None => "not reached".into(),
             };
             r.cfg_bias_z = s.bias_z;
+            r.cfg_mean_error_z = s.mean_error_z;
             r.cfg_biased = s.biased;
             if let Some(p) = pts.iter().find(|p| p.point == r.point) {
                 let best = all
@@ -396,6 +439,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
                 r.point_bias2 = Some(p.bias2.0);
                 r.point_bias2_se = Some(p.bias2.1);
                 r.point_bias_z = Some(p.bias_z()).filter(|z| !z.is_nan());
+                r.point_mean_error_z = Some(p.mean_error_z()).filter(|z| !z.is_nan());
             }
         }
     }
@@ -454,6 +498,7 @@ pub(crate) mod tests {
             max_abs_error: 0.0,
             bias2: 0.0,
             bias2_se: 1e-3,
+            mean_error_se: 1e-3,
             efficiency: 1.0 / (mse * spp as f64 * 0.01),
             point_mse: None,
             point_rmse: None,
@@ -467,12 +512,14 @@ pub(crate) mod tests {
             point_bias2: None,
             point_bias2_se: None,
             point_bias_z: None,
+            point_mean_error_z: None,
             cfg_slope_spp: None,
             cfg_slope_time: None,
             cfg_slope_tail: None,
             cfg_time_to_target_s: None,
             cfg_time_to_target_how: String::new(),
             cfg_bias_z: None,
+            cfg_mean_error_z: None,
             cfg_biased: None,
             key: "k".into(),
         }
@@ -511,6 +558,29 @@ pub(crate) mod tests {
             .find(|r| r.config == "b" && r.point == 2)
             .unwrap();
         assert_eq!(incomplete.point_mse, None);
+    }
+
+    /// A configuration whose squared-bias z stays low but whose mean error
+    /// is 6 standard errors off is flagged biased (hostile round 8: "biased:
+    /// no" for fixed-step marching 7 sigma off, ranked the fastest).
+    #[test]
+    fn a_mean_error_beyond_its_threshold_flags_the_configuration() {
+        let mut rows = Vec::new();
+        for (p, spp) in [4u32, 16].iter().enumerate() {
+            for r in 0..2 {
+                rows.push(row("a", p, r, *spp, 1.0 / *spp as f64));
+                let mut b = row("b", p, r, *spp, 1.0 / *spp as f64);
+                b.mean_error = 6.0 * 1e-3 / 2f64.sqrt();
+                rows.push(b);
+            }
+        }
+        let configs = ["a".to_string(), "b".to_string()];
+        aggregate(&mut rows, &configs, 2, 0.05, bias_threshold(1e-3, 2));
+        let b = rows.iter().find(|r| r.config == "b").unwrap();
+        assert!(b.cfg_bias_z.unwrap() < 1.0);
+        assert!((b.cfg_mean_error_z.unwrap() - 6.0).abs() < 1e-9);
+        assert_eq!(b.cfg_biased, Some(true));
+        assert_eq!(rows[0].cfg_biased, Some(false));
     }
 
     #[test]
