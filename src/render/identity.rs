@@ -70,6 +70,18 @@ fn hex(hash: blake3::Hash, bytes: usize) -> String {
 
 /// BLAKE3 of the built scene (module docs), 128 bits as hex.
 pub fn scene_hash(scene: &Scene) -> String {
+    // Surface names are for messages and hold the mesh file's path as the
+    // scene spelled it (`meshes/x.obj` or `./meshes/x.obj`): left out, so
+    // that the same scene is the same however its paths are written
+    // (hostile round 8: identical renders refused as "the scene differs").
+    let surfaces: Vec<_> = scene
+        .surfaces
+        .iter()
+        .map(|s| crate::scene::Surface {
+            name: String::new(),
+            ..s.clone()
+        })
+        .collect();
     let mut h = HashWriter(blake3::Hasher::new());
     // Writing to a hasher cannot fail.
     let _ = write!(
@@ -78,7 +90,7 @@ pub fn scene_hash(scene: &Scene) -> String {
         scene.camera,
         scene.camera_medium,
         scene.geometry,
-        scene.surfaces,
+        surfaces,
         scene.lights,
         scene.media,
         scene.medium_names
@@ -314,5 +326,8 @@ mod tests {
             panic!("the default scene's first light is an area light");
         }
         assert_ne!(scene_hash(&a), scene_hash(&b));
+        let mut c = scene(&Overrides::default());
+        c.surfaces[0].name = "meshes[0] (./elsewhere/x.obj)".into();
+        assert_eq!(scene_hash(&a), scene_hash(&c));
     }
 }
