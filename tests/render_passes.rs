@@ -127,8 +127,11 @@ fn the_tile_at_a_time_render_equals_the_pass_loop() {
 struct InterruptAfterFirstTile<'a>(&'a AtomicBool);
 
 impl Progress for InterruptAfterFirstTile<'_> {
-    fn advance(&self, _n: u64) {
-        self.0.store(true, Ordering::Relaxed);
+    fn advance(&self, n: u64) {
+        // (`start_resumed` reports the samples already done as an advance.)
+        if n > 0 {
+            self.0.store(true, Ordering::Relaxed);
+        }
     }
 }
 
@@ -219,6 +222,42 @@ fn a_time_limit_stops_at_a_pass_end_with_a_uniform_sample_count() {
     let b = exact.output(Finish::Complete).image;
     assert_eq!(a.mean, b.mean);
     assert_eq!(a.variance, b.variance);
+}
+
+/// A run interrupted inside a pass leaves tiles one pass ahead; a resumed
+/// run under a time limit used to stop after its first, one-sample pass with
+/// the counts still unequal (hostile round 8: 439 to 511). Its first pass
+/// now brings every tile to the furthest.
+#[test]
+fn a_time_limit_after_a_mid_pass_interruption_stops_with_equal_counts() {
+    let s = scene(64);
+    let mut state = RenderState::new(Job::full(&s).unwrap(), s.media.len());
+    let flag = AtomicBool::new(false);
+    let finish = with_threads(Some(1), || {
+        let mut c = Controls {
+            pass_size: PassSize::Fixed(4),
+            interrupt: Some(&flag),
+            ..Default::default()
+        };
+        render::pass::run(&s, &mut state, &mut c, &InterruptAfterFirstTile(&flag)).unwrap()
+    })
+    .unwrap();
+    assert_eq!((finish, state.spp_done()), (Finish::Interrupted, (0, 4)));
+    let finish = with_threads(Some(1), || {
+        let mut c = Controls {
+            pass_size: PassSize::Fixed(1),
+            time_limit_s: Some(1e-9),
+            ..Default::default()
+        };
+        render::pass::run(&s, &mut state, &mut c, &NoProgress).unwrap()
+    })
+    .unwrap();
+    assert_eq!((finish, state.spp_done()), (Finish::TimeLimit, (4, 4)));
+    let (exact, _) = run(&scene(4), Job::full(&scene(4)).unwrap(), PassSize::Auto, 1);
+    assert_eq!(
+        state.output(finish).image.mean,
+        exact.output(Finish::Complete).image.mean
+    );
 }
 
 #[test]

@@ -113,7 +113,11 @@ pub fn run(
                 .checkpoint_every_s
                 .map(|e| e - last_checkpoint.elapsed().as_secs_f64()),
         );
-        let target = done + n;
+        // A checkpoint interrupted inside a pass has tiles one pass ahead:
+        // the first pass of the resumed run brings every tile at least to
+        // the furthest, so that a time limit never stops with unequal
+        // counts (hostile round 8: 439 to 511 samples per pixel).
+        let target = (done + n).max(state.spp_done().1);
         let t0 = Instant::now();
         let runs = run_pass(
             scene,
