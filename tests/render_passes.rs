@@ -165,6 +165,37 @@ fn an_interrupted_tile_at_a_time_render_keeps_whole_tiles() {
     assert!(out.image.samples.iter().all(|&n| n == 0));
 }
 
+/// The flag is also seen inside a tile: a one-tile render at 2^16 samples
+/// per pixel (about 20 s) interrupted 0.2 s in stops with nothing kept,
+/// where it used to finish the tile and report a complete render (hostile
+/// round 8: a stop 16 s after SIGTERM).
+#[test]
+fn a_tile_at_a_time_render_stops_inside_a_tile() {
+    let s = load_scene(
+        None,
+        &Overrides {
+            spp: Some(1 << 16),
+            resolution: Some((16, 16)),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let job = Job::full(&s).unwrap();
+    let flag = AtomicBool::new(false);
+    let out = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            flag.store(true, Ordering::Relaxed);
+        });
+        with_threads(Some(1), || {
+            render::stream::run(&s, &job, Some(&flag), &NoProgress)
+        })
+        .unwrap()
+    });
+    assert_eq!((out.finish, out.spp_done), (Finish::Interrupted, (0, 0)));
+    assert!(out.image.samples.iter().all(|&n| n == 0));
+}
+
 #[test]
 fn a_crop_equals_its_window_of_the_full_render() {
     let s = scene(6);

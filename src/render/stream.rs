@@ -80,10 +80,14 @@ impl Tally {
     }
 }
 
+/// Samples per pixel a tile takes between two looks at the interrupt flag
+/// (16 x 16 pixels x 64 samples: tens of milliseconds on the peer scenes).
+const STOP_CHECK_SAMPLES: u32 = 64;
+
 /// Renders `job` tile by tile on the current rayon pool and returns its
-/// image (the crop window). Before starting each tile it checks `interrupt`;
-/// tiles not started when it is set keep no samples
-/// ([`Finish::Interrupted`]). Never holds more than the tiles in flight of
+/// image (the crop window). Before starting each tile, and every
+/// [`STOP_CHECK_SAMPLES`] samples inside one, it checks `interrupt`; tiles
+/// not finished when it is set keep no samples ([`Finish::Interrupted`]). Never holds more than the tiles in flight of
 /// per-pixel statistics.
 pub fn run(
     scene: &Scene,
@@ -105,14 +109,29 @@ pub fn run(
         }
         let mut stats = vec![PixelStats::EMPTY; rect.area() as usize];
         let mut counters = Counters::new(n_media);
-        let samples = render_tile(
-            scene,
-            rect,
-            &mut stats,
-            (job.crop.x0, job.crop.y0),
-            job.samples.clone(),
-            &mut counters,
-        );
+        // The range in chunks of samples, with the interrupt flag checked
+        // between them: a tile in flight carried all its samples, and a stop
+        // waited for it (hostile round 8: 16 s after SIGTERM at 20000 spp,
+        // past Slurm's 30 s grace at more). A tile interrupted inside its
+        // range is dropped like one not started. The same bits either way:
+        // the statistics are exact sums, whatever the chunks.
+        let mut samples = 0;
+        let mut next = job.samples.start;
+        while next < job.samples.end {
+            if next > job.samples.start && interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                return None;
+            }
+            let end = next.saturating_add(STOP_CHECK_SAMPLES).min(job.samples.end);
+            samples += render_tile(
+                scene,
+                rect,
+                &mut stats,
+                (job.crop.x0, job.crop.y0),
+                next..end,
+                &mut counters,
+            );
+            next = end;
+        }
         progress.advance(samples);
         let error = if want_error {
             pixels_error(&stats)
