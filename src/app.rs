@@ -43,7 +43,8 @@ pub struct RenderOptions {
     /// How progress is reported (ignored when `quiet`).
     pub progress: ProgressMode,
     /// Stop at the end of the pass that reaches this many seconds
-    /// (overrides `render.time_limit`).
+    /// (overrides `render.time_limit`; infinity: none, switching the
+    /// scene's off).
     pub time_limit_s: Option<f64>,
     /// Samples per pixel per pass; `None`: [`PassSize::Whole`] when the
     /// render writes an image without a checkpoint or time limit (tile by
@@ -283,12 +284,14 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
     if opts.checkpoint_every_s.is_some() && opts.checkpoint.is_none() && opts.resume.is_none() {
         return Err(usage("--checkpoint-every needs --checkpoint PATH"));
     }
-    for (flag, v) in [
-        ("--time-limit", opts.time_limit_s),
-        ("--checkpoint-every", opts.checkpoint_every_s),
+    // `--time-limit none` (infinity) switches a scene's limit off.
+    for (flag, v, off) in [
+        ("--time-limit", opts.time_limit_s, f64::INFINITY),
+        ("--checkpoint-every", opts.checkpoint_every_s, f64::NAN),
     ] {
         if let Some(t) = v
             && !(t.is_finite() && t > 0.0)
+            && t != off
         {
             return Err(usage(format!("{flag} {t}: must be > 0 seconds")));
         }
@@ -445,8 +448,8 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     if let Some((x, y)) = opts.pixel {
         return pixel_command(&scene, x, y).map(|()| RenderStatus::Done);
     }
-    if opts.time_limit_s.is_some() {
-        scene.settings.time_limit_s = opts.time_limit_s;
+    if let Some(t) = opts.time_limit_s {
+        scene.settings.time_limit_s = t.is_finite().then_some(t);
     }
     if let (Some(asked), true) = (
         opts.overrides.spp,

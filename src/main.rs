@@ -80,8 +80,9 @@ struct RenderArgs {
     progress: ProgressMode,
     /// Stop at the end of the pass that reaches this many seconds of
     /// rendering (overrides render.time_limit); --spp is the ceiling and
-    /// every pixel keeps the same sample count.
-    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = parse_seconds)]
+    /// every pixel keeps the same sample count. "none" switches off a limit
+    /// the scene file sets.
+    #[arg(long, value_name = "SECONDS|none", allow_negative_numbers = true, value_parser = parse_time_limit)]
     time_limit: Option<f64>,
     /// Samples per pixel per pass: N, "auto" (adaptive passes of about 2 to
     /// 60 s, every pixel advancing together) or "all" (each tile takes all
@@ -190,6 +191,15 @@ fn parse_seconds(s: &str) -> Result<f64, String> {
         Ok(t) if t.is_finite() && t > 0.0 => Ok(t),
         _ => Err(format!("{s:?}: must be a number of seconds > 0")),
     }
+}
+
+/// `--time-limit`: seconds, or `none` (infinity: no limit, overriding the
+/// scene's).
+fn parse_time_limit(s: &str) -> Result<f64, String> {
+    if s.trim() == "none" {
+        return Ok(f64::INFINITY);
+    }
+    parse_seconds(s).map_err(|e| format!("{e}, or \"none\""))
 }
 
 fn parse_pass_size(s: &str) -> Result<PassSize, String> {

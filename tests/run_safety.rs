@@ -250,3 +250,49 @@ fn paths_are_compared_as_files_and_incomplete_parts_are_named() {
     );
     assert!(e.contains("warning: periodic checkpoints"), "{e}");
 }
+
+/// `--time-limit none` switches off a limit the scene file sets (only a huge
+/// number could before).
+#[test]
+fn a_scene_time_limit_can_be_switched_off() {
+    let d = tmp_dir("run_safety_time_limit_none");
+    let text = voltrace::scene::default::DEFAULT_SCENE.replacen(
+        "[render]",
+        "[render]\ntime_limit = 1e-9",
+        1,
+    );
+    std::fs::write(d.join("limited.toml"), text).unwrap();
+    let args = |out: &'static str, extra: &[&'static str]| {
+        let mut a = vec![
+            "render",
+            "limited.toml",
+            "--resolution",
+            "8,6",
+            "--threads",
+            "1",
+            "--spp",
+            "8",
+            "--samples-per-pass",
+            "1",
+            "--out",
+            out,
+        ];
+        a.extend_from_slice(extra);
+        a
+    };
+    run_ok(&d, &args("a.exr", &[]));
+    assert_eq!(
+        exr_attribute(&d.join("a.exr"), attributes::STATUS).as_deref(),
+        Some("time_limit")
+    );
+    run_ok(&d, &args("b.exr", &["--time-limit", "none"]));
+    assert_eq!(
+        exr_attribute(&d.join("b.exr"), attributes::STATUS).as_deref(),
+        Some("complete")
+    );
+    assert_eq!(
+        exr_attribute(&d.join("b.exr"), attributes::TIME_LIMIT).as_deref(),
+        Some("none")
+    );
+    run_err(&d, &args("c.exr", &["--time-limit", "inf"]));
+}
