@@ -21,9 +21,9 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
          RMSE            {:.6e}\n\
          relative MSE    {:.6e}   (mean of e^2 / (r^2 + {eps}))\n\
          MAE             {:.6e}\n\
-         mean error      {:+.6e}   (test - reference; z = {:.2} from the spread over pixels)\n\
+         mean error      {:+.6e}   (test - reference; z {} from the spread over pixels)\n\
          max |error|     {:.6e}\n\
-         bias^2 estimate {:.6e} +- {:.2e}   (z = {:.2}; {}){}",
+         bias^2 estimate {:.6e} +- {:.2e}   (z {}; {}){}",
         test.width,
         test.height,
         spp,
@@ -32,11 +32,11 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
         m.rel_mse,
         m.mae,
         m.mean_error,
-        m.mean_error_z(),
+        z_text(m.mean_error_z()),
         m.max_abs_error,
         m.bias2,
         m.bias2_se,
-        m.bias_z(),
+        z_text(m.bias_z()),
         if reference.variance.iter().flatten().any(|&v| v > 0.0) {
             "uses both variance layers"
         } else {
@@ -44,6 +44,19 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
         },
         correlated_hint(m),
     )
+}
+
+/// `= z`, or why there is none: a spread over fewer than
+/// [`metrics::MIN_SPREAD_PIXELS`] pixels is not judged.
+fn z_text(z: f64) -> String {
+    if z.is_nan() {
+        format!(
+            "not judged: fewer than {} pixels to take a spread over",
+            metrics::MIN_SPREAD_PIXELS
+        )
+    } else {
+        format!("= {z:.2}")
+    }
 }
 
 /// The bias^2 estimate subtracts both images' variances from the MSE, which
@@ -121,9 +134,14 @@ pub fn format_pixel_scan(s: &PixelScan, spp: f64) -> String {
             s.beyond
         )
     } else if s.beyond > 0 {
+        // A hint, not a verdict: a pixel of a volumetric scene is often
+        // heavy-tailed (a rare bright path missed by all its samples), and
+        // its own variance estimate then too small; independent 64-spp
+        // renders of the fog box had 2 to 6 channels beyond (hostile round 9).
         format!(
-            "{} beyond it: the images differ beyond their noise there (or those pixels' variance \
-             estimates are too small, as in heavy-tailed pixels: confirm with more samples)",
+            "{} beyond it: look there; a local difference, or heavy-tailed pixels whose \
+             variance estimates are too small (common in media at a few hundred spp): confirm \
+             with more samples or another seed",
             s.beyond
         )
     } else {
@@ -329,7 +347,7 @@ mod tests {
         let local = pixel_z_scan(&test, &reference);
         assert!(local.beyond >= 5, "{local:?}");
         let text = format_pixel_scan(&local, 64.0);
-        assert!(text.contains("differ beyond their noise"), "{text}");
+        assert!(text.contains("beyond it: look there"), "{text}");
     }
 
     #[test]

@@ -68,9 +68,12 @@ impl Metrics {
     }
 }
 
-/// A z-score `x / se`, 0 for `0 / 0`.
+/// A z-score `x / se`, 0 for `0 / 0`; `NaN` (not judged) for a `NaN`
+/// standard error.
 pub fn z_of(x: f64, se: f64) -> f64 {
-    if se > 0.0 {
+    if se.is_nan() {
+        f64::NAN
+    } else if se > 0.0 {
         x / se
     } else if x == 0.0 {
         0.0
@@ -94,7 +97,17 @@ fn same_size(a: &Image, b: &Image) -> Result<(), String> {
     Ok(())
 }
 
-/// Mean and standard error of the mean of `xs` (Welford).
+/// Fewest pixels from whose spread a standard error is taken: over fewer,
+/// `mean / se` is a Student t with few degrees of freedom and the normal
+/// thresholds of the tests are far too lax (hostile round 9: 16% of unbiased
+/// configurations "biased" on a 2-pixel image, all of them on one pixel,
+/// whose spread is 0). A spread of exactly 0 (every pixel off by the same
+/// amount, as in a deterministic image) is kept: no noise at all.
+pub const MIN_SPREAD_PIXELS: usize = 32;
+
+/// Mean and standard error of the mean of `xs` (Welford); the error is
+/// `NaN` over fewer than [`MIN_SPREAD_PIXELS`] values unless their spread
+/// is exactly zero (and over fewer than 2 always).
 fn mean_se(xs: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut n, mut mean, mut m2) = (0.0f64, 0.0f64, 0.0f64);
     for x in xs {
@@ -106,8 +119,8 @@ fn mean_se(xs: impl Iterator<Item = f64>) -> (f64, f64) {
     if n == 0.0 {
         return (f64::NAN, f64::NAN);
     }
-    if n < 2.0 {
-        return (mean, 0.0);
+    if n < 2.0 || (n < MIN_SPREAD_PIXELS as f64 && m2 > 0.0) {
+        return (mean, f64::NAN);
     }
     (mean, (m2 / (n - 1.0) / n).sqrt())
 }
@@ -417,6 +430,22 @@ mod tests {
                 "b {b}: z {}",
                 m.mean_error_z()
             );
+        }
+    }
+
+    /// Over fewer than 32 pixels the spread gives no standard error: both
+    /// z-scores are `NaN` (not judged), where one pixel read an infinite z
+    /// and two a Student t judged by normal thresholds (hostile round 9).
+    #[test]
+    fn few_pixels_are_not_judged() {
+        for (w, judged) in [(1u32, false), (2, false), (31, false), (32, true)] {
+            let reference = image(w, 1, |_| [0.5; 3]);
+            let mut x = image(w, 1, |i| [0.5 + 0.01 * ((i % 3) as f32 - 0.7); 3]);
+            x.variance.fill([1e-4; 3]);
+            x.samples.fill(64);
+            let m = metrics(&x, &reference, 0.01).unwrap();
+            assert_eq!(!m.mean_error_z().is_nan(), judged, "{w} pixels");
+            assert_eq!(!m.bias_z().is_nan(), judged, "{w} pixels");
         }
     }
 
