@@ -196,6 +196,60 @@ fn a_tile_at_a_time_render_stops_inside_a_tile() {
     assert!(out.image.samples.iter().all(|&n| n == 0));
 }
 
+/// So is a pass of the whole range (`--samples-per-pass all` with a
+/// checkpoint or a part file), which ran its tiles to the end (hostile round
+/// 9): the tile stops at a 64-sample boundary and keeps those samples, bit
+/// for bit a render of that many.
+#[test]
+fn a_whole_range_pass_stops_inside_a_tile_and_keeps_its_chunks() {
+    let s = load_scene(
+        None,
+        &Overrides {
+            spp: Some(1 << 16),
+            resolution: Some((16, 16)),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let mut state = RenderState::new(Job::full(&s).unwrap(), s.media.len());
+    let flag = AtomicBool::new(false);
+    let finish = std::thread::scope(|scope| {
+        scope.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            flag.store(true, Ordering::Relaxed);
+        });
+        with_threads(Some(1), || {
+            let mut c = Controls {
+                pass_size: PassSize::Whole,
+                interrupt: Some(&flag),
+                ..Default::default()
+            };
+            render::pass::run(&s, &mut state, &mut c, &NoProgress).unwrap()
+        })
+        .unwrap()
+    });
+    let (lo, hi) = state.spp_done();
+    assert_eq!(finish, Finish::Interrupted);
+    assert!(
+        lo == hi && lo > 0 && lo < 1 << 16 && lo % 64 == 0,
+        "{lo} {hi}"
+    );
+    let k = load_scene(
+        None,
+        &Overrides {
+            spp: Some(lo),
+            resolution: Some((16, 16)),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let (exact, _) = run(&k, Job::full(&k).unwrap(), PassSize::Auto, 1);
+    assert_eq!(
+        state.output(finish).image.mean,
+        exact.output(Finish::Complete).image.mean
+    );
+}
+
 #[test]
 fn a_crop_equals_its_window_of_the_full_render() {
     let s = scene(6);

@@ -212,15 +212,31 @@ fn run_pass(
             }
             let FilmTile { rect, pixels, .. } = tile;
             let mut counters = Counters::new(n_media);
-            let samples = render_tile(
-                scene,
-                rect,
-                pixels,
-                (x0, y0),
-                a + *done..a + target,
-                &mut counters,
-            );
-            *done = target;
+            // In chunks of samples with the interrupt flag checked between
+            // them (as the tile-at-a-time render does): a pass of the whole
+            // range (`--samples-per-pass all` with a checkpoint or a part
+            // file) otherwise ran its tiles to the end after a stop signal
+            // (hostile round 9: 8.6 s after SIGTERM). A tile stopped inside
+            // the pass keeps the samples of its finished chunks, recorded in
+            // its count like any tile a pass ahead or behind.
+            let mut samples = 0;
+            while *done < target {
+                if samples > 0 && interrupt.is_some_and(|f| f.load(Ordering::Relaxed)) {
+                    break;
+                }
+                let end = done
+                    .saturating_add(super::stream::STOP_CHECK_SAMPLES)
+                    .min(target);
+                samples += render_tile(
+                    scene,
+                    rect,
+                    pixels,
+                    (x0, y0),
+                    a + *done..a + end,
+                    &mut counters,
+                );
+                *done = end;
+            }
             progress.advance(samples);
             let error = if want_error {
                 pixels_error(pixels)

@@ -81,8 +81,9 @@ impl Tally {
 }
 
 /// Samples per pixel a tile takes between two looks at the interrupt flag
-/// (16 x 16 pixels x 64 samples: tens of milliseconds on the peer scenes).
-const STOP_CHECK_SAMPLES: u32 = 64;
+/// (16 x 16 pixels x 64 samples: tens of milliseconds on the peer scenes),
+/// here and in the pass loop's tiles.
+pub(super) const STOP_CHECK_SAMPLES: u32 = 64;
 
 /// Renders `job` tile by tile on the current rayon pool and returns its
 /// image (the crop window). Before starting each tile, and every
