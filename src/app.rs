@@ -333,13 +333,22 @@ fn same_file_path(a: &Path, b: &Path) -> bool {
 /// finished checkpoint may be replaced. `resume` is the file this run
 /// resumes from, which it may write back to.
 fn check_checkpoint_target(c: &Path, resume: Option<&Path>) -> Result<()> {
+    check_npz_target(c, resume, "--checkpoint", Kind::Checkpoint)
+}
+
+/// The guard of [`check_checkpoint_target`] for a file `flag` writes of
+/// `kind`: refuses a file that is not a voltrace part or checkpoint, one of
+/// the other kind (a finished part is someone's output, not a checkpoint to
+/// replace; hostile round 9), and unfinished work of either kind (a
+/// time-limited part re-run from the start lost 1141 of its spp; round 9).
+fn check_npz_target(c: &Path, resume: Option<&Path>, flag: &str, kind: Kind) -> Result<()> {
     if resume.is_some_and(|r| same_file_path(r, c)) || !c.exists() {
         return Ok(());
     }
     let refuse = |why: String| {
         Err(Error::File {
             file: c.to_path_buf(),
-            message: format!("--checkpoint: {why}"),
+            message: format!("{flag}: {why}"),
         })
     };
     match part::read_header(c) {
@@ -350,12 +359,53 @@ fn check_checkpoint_target(c: &Path, resume: Option<&Path>) -> Result<()> {
         ),
         Ok((meta, _)) if !meta.complete => refuse(format!(
             "holds an unfinished render ({} of {} samples per pixel done): continue it with \
-             --resume {}, or delete the file to start over",
+             --resume {} (and its render's other flags), or delete the file to start over",
             meta.spp_done[0],
             meta.samples[1] - meta.samples[0],
             c.display()
         )),
+        Ok((meta, _)) if meta.kind != kind => refuse(format!(
+            "the file is a finished {}, not a {}: refusing to overwrite it (name another file)",
+            kind_name(meta.kind),
+            kind_name(kind)
+        )),
         Ok(_) => Ok(()),
+    }
+}
+
+fn kind_name(k: Kind) -> &'static str {
+    match k {
+        Kind::Part => "part file",
+        Kind::Checkpoint => "checkpoint",
+    }
+}
+
+/// Whether `path`, an output's `NAME.partial.*` leftover, is an interrupted
+/// attempt at this same render (the same scene, settings, seed and build,
+/// sample range and window): only those are superseded by its finished
+/// output and removed (hostile round 9: an unrelated render's resumable
+/// `p.partial.npz` was deleted). A preview PNG goes with its EXR.
+fn is_partial_of(path: &Path, identity: &Identity, job: &Job) -> bool {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("npz") => part::read_header(path).is_ok_and(|(m, _)| {
+            m.identity == *identity
+                && m.samples == [job.samples.start, job.samples.end]
+                && m.crop == [job.crop.x0, job.crop.y0, job.crop.x1, job.crop.y1]
+        }),
+        Some("exr") => output::read_exr(path).is_ok_and(|(_, attrs)| {
+            let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
+            get(attributes::SCENE_HASH) == Some(identity.scene_hash.as_str())
+                && get(attributes::SETTINGS_HASH) == Some(identity.settings_hash.as_str())
+                && get(attributes::BUILD) == Some(identity.build.as_str())
+                && get(attributes::SEED) == Some(identity.seed.to_string().as_str())
+                && get(attributes::SAMPLE_RANGE)
+                    == Some(format!("{}..{}", job.samples.start, job.samples.end).as_str())
+                && get(attributes::CROP) == Some(job.crop.to_string().as_str())
+        }),
+        _ => false,
     }
 }
 
@@ -454,8 +504,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     if let (Some(asked), true) = (
         opts.overrides.spp,
         scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,
-    ) && !opts.quiet
-    {
+    ) {
         let n = scene.settings.raymarch.subpixels;
         eprintln!(
             "warning: --spp {asked} does not apply to the ray marcher: its samples are the \
@@ -486,6 +535,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     for f in plan.files().iter().chain(&plan.partial().files()) {
         output::check_output_dir(f, "--out")?;
     }
+    if plan.kind == OutputKind::Part {
+        check_npz_target(&plan.path, opts.resume.as_deref(), "--out", Kind::Part)?;
+    }
     if let Some(c) = &checkpoint {
         output::check_output_dir(c, "--checkpoint")?;
         check_checkpoint_target(c, opts.resume.as_deref())?;
@@ -493,9 +545,11 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         // A part resumed in place (`--resume P --out P`, P a part file) is
         // the one case where they may be one file: the part written last is
         // itself resumable.
+        // So may an interrupted part's leftover, resumed into its proper
+        // name (`--resume P.partial.npz --out P.npz`; round 9).
         let in_place = plan.kind == OutputKind::Part
             && opts.resume.as_deref() == Some(c.as_path())
-            && same_file_path(&plan.path, c);
+            && (same_file_path(&plan.path, c) || same_file_path(&plan.partial().path, c));
         if !in_place && (plan.files().iter().any(same) || plan.partial().files().iter().any(same)) {
             return Err(usage(format!(
                 "--checkpoint {}: the same file as the output",
@@ -546,7 +600,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         PassSize::Fixed(n) => n >= range,
         PassSize::Auto => false,
     };
-    if one_pass && !opts.quiet {
+    // Warnings are printed under --quiet too (a batch job's log is where
+    // they are needed; hostile round 9), like errors.
+    if one_pass {
         if let Some(t) = scene.settings.time_limit_s {
             eprintln!(
                 "warning: the time limit ({t} s) is checked between passes, and this render is \
@@ -581,11 +637,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                 // A checkpoint is a safety net: one that cannot be written
                 // (a full disk) is warned about, and the render goes on
                 // (hostile round 8: the render aborted and wrote nothing).
-                let quiet = opts.quiet;
                 let mut write_checkpoint = |s: &RenderState| {
                     if let Some(c) = &checkpoint
                         && let Err(e) = part::write(c, s, &checkpoint_info)
-                        && !quiet
                     {
                         eprintln!("warning: periodic checkpoint not written ({e}); rendering on");
                     }
@@ -648,16 +702,28 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         // as NAME.partial.EXT; the finished output supersedes it, and left
         // in place a part's leftover matched the merge's `part-*.npz` glob
         // and overlapped the re-run task's part (hostile round 8).
-        for f in plan_for_partials.partial().files() {
-            if f.is_file() && std::fs::remove_file(&f).is_ok() && !opts.quiet {
+        // Only an attempt at this same render is superseded (round 9).
+        let partial = plan_for_partials.partial();
+        if partial.path.is_file() {
+            if is_partial_of(&partial.path, &identity, &job) {
+                for f in partial.files() {
+                    if f.is_file() && std::fs::remove_file(&f).is_ok() && !opts.quiet {
+                        eprintln!(
+                            "removed {}: an interrupted earlier attempt at this render, superseded",
+                            f.display()
+                        );
+                    }
+                }
+            } else {
                 eprintln!(
-                    "removed {}: an interrupted earlier run's image so far, superseded",
-                    f.display()
+                    "warning: left {} in place: an interrupted run of another render (scene, \
+                     settings, seed, samples or window differ); delete it if it is not wanted",
+                    partial.path.display()
                 );
             }
         }
     }
-    if out.nonfinite > 0 && !opts.quiet {
+    if out.nonfinite > 0 {
         eprintln!(
             "warning: {} samples had non-finite radiance and were left out of their pixels \
              (counted in the `nonfinite` layer)",

@@ -296,3 +296,95 @@ fn a_scene_time_limit_can_be_switched_off() {
     );
     run_err(&d, &args("c.exr", &["--time-limit", "inf"]));
 }
+
+/// Round 9 on the guards: a finished run removes only its own render's
+/// leftover (another render's resumable `NAME.partial.npz` was deleted); a
+/// fresh run refuses to replace an unfinished part, and `--checkpoint` a
+/// finished part; an interrupted part's leftover resumes into its proper
+/// name; warnings are printed under --quiet; settings that never change the
+/// image (the preview's exposure) do not split a render's identity.
+#[test]
+fn guards_keep_other_renders_and_unfinished_parts() {
+    let d = tmp_dir("run_safety_round9");
+    // Another render's leftover (other seed) is left in place, with a warning.
+    run_ok(
+        &d,
+        &with(
+            &BASE,
+            &["--samples", "0..4", "--seed", "5", "--out", "other.npz"],
+        ),
+    );
+    std::fs::rename(d.join("other.npz"), d.join("p.partial.npz")).unwrap();
+    let e = run_ok(
+        &d,
+        &with(&BASE, &["--samples", "0..4", "--out", "p.npz", "-q"]),
+    );
+    assert!(e.contains("left p.partial.npz in place"), "{e}");
+    assert!(d.join("p.partial.npz").exists());
+    // An unfinished part is not replaced by a fresh run; a finished part is
+    // not taken as a checkpoint.
+    run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--samples",
+                "0..4",
+                "--samples-per-pass",
+                "1",
+                "--time-limit",
+                "1e-9",
+                "--out",
+                "u.npz",
+            ],
+        ),
+    );
+    let e = run_err(&d, &with(&BASE, &["--samples", "0..4", "--out", "u.npz"]));
+    assert!(e.contains("unfinished render"), "{e}");
+    let e = run_err(
+        &d,
+        &with(&BASE, &["--out", "x.exr", "--checkpoint", "p.npz"]),
+    );
+    assert!(e.contains("finished part file, not a checkpoint"), "{e}");
+    // A part's leftover resumes into its proper name, which then merges.
+    std::fs::rename(d.join("u.npz"), d.join("v.partial.npz")).unwrap();
+    run_ok(
+        &d,
+        &with(&BASE, &["--resume", "v.partial.npz", "--out", "v.npz"]),
+    );
+    assert!(!d.join("v.partial.npz").exists());
+    run_ok(&d, &with(&BASE, &["--samples", "4..8", "--out", "w.npz"]));
+    run_ok(&d, &["merge", "v.npz", "w.npz", "--out", "vw.exr"]);
+    // Warnings under --quiet.
+    let e = run_ok(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--out",
+                "q.exr",
+                "-q",
+                "--time-limit",
+                "1",
+                "--samples-per-pass",
+                "all",
+            ],
+        ),
+    );
+    assert!(e.contains("warning: the time limit"), "{e}");
+    // Another preview exposure is the same render.
+    let text = voltrace::scene::default::DEFAULT_SCENE.replacen(
+        "[render]",
+        "[render]\npreview_exposure = 2.0",
+        1,
+    );
+    std::fs::write(d.join("bright.toml"), text).unwrap();
+    let mut args = with(
+        &BASE,
+        &["bright.toml", "--samples", "4..8", "--out", "b.npz"],
+    );
+    args.remove(0);
+    args.insert(0, "render");
+    run_ok(&d, &args);
+    run_ok(&d, &["merge", "v.npz", "b.npz", "--out", "vb.exr"]);
+}

@@ -99,13 +99,39 @@ pub fn scene_hash(scene: &Scene) -> String {
 }
 
 /// The settings that change the image, one pretty-`Debug` line each, with
-/// `spp`, `seed` and `time_limit_s` cleared.
+/// `spp`, `seed` and `time_limit_s` cleared, and without the two that never
+/// change it: the preview's exposure (the PNG only) and, unless the
+/// integrator is the ray marcher, the ray marcher's block (hostile round 9:
+/// an unused `[raymarch]` table or another exposure made identical renders
+/// unmergeable and checkpoints unresumable).
 pub fn settings_lines(settings: &RenderSettings) -> Vec<String> {
     let mut s = settings.clone();
     s.spp = 0;
     s.seed = 0;
     s.time_limit_s = None;
-    format!("{s:#?}").lines().map(str::to_string).collect()
+    s.preview_exposure = 0.0;
+    let marcher = s.integrator == crate::integrator::IntegratorKind::RayMarch;
+    let mut lines = Vec::new();
+    let mut skipping = false;
+    for l in format!("{s:#?}").lines() {
+        let t = l.trim_start();
+        let depth = l.len() - t.len();
+        if skipping {
+            // The block ends at its closing brace, at its own indent.
+            if depth == 4 && t.starts_with('}') {
+                skipping = false;
+            }
+            continue;
+        }
+        if depth == 4
+            && (t.starts_with("preview_exposure:") || (!marcher && t.starts_with("raymarch:")))
+        {
+            skipping = t.ends_with('{');
+            continue;
+        }
+        lines.push(l.to_string());
+    }
+    lines
 }
 
 /// The build id (module docs), computed once per process.
@@ -288,11 +314,22 @@ mod tests {
         assert!(d.contains("setting transmittance differs"), "{d}");
         assert!(d.contains("the seed differs (0 in x, 9 in y)"), "{d}");
         assert!(!d.contains("scene differs"), "{d}");
+        // The ray marcher's settings count only for the ray marcher.
         let e = Identity::of(&scene(&Overrides {
             raymarch_step: Some(0.5),
             ..Default::default()
         }));
-        let d = a.differences(&e, "x", "y").unwrap();
+        assert_eq!(a.differences(&e, "x", "y"), None);
+        let marcher = |step| {
+            Identity::of(&scene(&Overrides {
+                integrator: Some("raymarch".into()),
+                raymarch_step: step,
+                ..Default::default()
+            }))
+        };
+        let d = marcher(None)
+            .differences(&marcher(Some(0.5)), "x", "y")
+            .unwrap();
         assert!(
             d.contains("setting raymarch.step differs (0.02 in x, 0.5 in y)"),
             "{d}"

@@ -113,16 +113,20 @@ fn plan<'a>(paths: &'a [PathBuf]) -> Result<(Vec<Meta>, Vec<Coverage<'a>>), Erro
             .zip(paths)
             .filter(|(m, _)| !m.complete)
             .map(|(m, p)| {
+                let p = name(p);
+                let out = p
+                    .strip_suffix(".partial.npz")
+                    .map_or(p.clone(), |stem| format!("{stem}.npz"));
                 format!(
-                    "{} holds {} of its {} samples per pixel (sample indices {}..{}; `voltrace \
-                     render {} --resume {p} --out {p}` finishes it)",
-                    name(p),
+                    "{p} holds {} of its {} samples per pixel (sample indices {}..{}): finish it \
+                     with its render command (the scene {} and the same flags, without \
+                     --samples, --shard or --crop) and `--resume {p} --out {out}`, adding \
+                     `--time-limit none` if the scene sets a time limit",
                     m.spp_done[0],
                     m.samples[1] - m.samples[0],
                     m.samples[0],
                     m.samples[1],
                     m.scene_file,
-                    p = name(p)
                 )
             })
             .collect();
