@@ -165,32 +165,42 @@ fn an_interrupted_tile_at_a_time_render_keeps_whole_tiles() {
     assert!(out.image.samples.iter().all(|&n| n == 0));
 }
 
+/// The default scene as one 16 x 16 tile at `spp` samples per pixel.
+fn one_tile(spp: u32) -> Scene {
+    load_scene(
+        None,
+        &Overrides {
+            spp: Some(spp),
+            resolution: Some((16, 16)),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+}
+
+/// Runs `f` on one worker thread while another thread sets `flag` after
+/// 0.2 s.
+fn interrupted_after_200ms<T: Send>(flag: &AtomicBool, f: impl FnOnce() -> T + Send) -> T {
+    std::thread::scope(|scope| {
+        scope.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(200));
+            flag.store(true, Ordering::Relaxed);
+        });
+        with_threads(Some(1), f).unwrap()
+    })
+}
+
 /// The flag is also seen inside a tile: a one-tile render at 2^16 samples
 /// per pixel (about 20 s) interrupted 0.2 s in stops with nothing kept,
 /// where it used to finish the tile and report a complete render (hostile
 /// round 8: a stop 16 s after SIGTERM).
 #[test]
 fn a_tile_at_a_time_render_stops_inside_a_tile() {
-    let s = load_scene(
-        None,
-        &Overrides {
-            spp: Some(1 << 16),
-            resolution: Some((16, 16)),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = one_tile(1 << 16);
     let job = Job::full(&s).unwrap();
     let flag = AtomicBool::new(false);
-    let out = std::thread::scope(|scope| {
-        scope.spawn(|| {
-            std::thread::sleep(std::time::Duration::from_millis(200));
-            flag.store(true, Ordering::Relaxed);
-        });
-        with_threads(Some(1), || {
-            render::stream::run(&s, &job, Some(&flag), &NoProgress)
-        })
-        .unwrap()
+    let out = interrupted_after_200ms(&flag, || {
+        render::stream::run(&s, &job, Some(&flag), &NoProgress)
     });
     assert_eq!((out.finish, out.spp_done), (Finish::Interrupted, (0, 0)));
     assert!(out.image.samples.iter().all(|&n| n == 0));
@@ -202,31 +212,16 @@ fn a_tile_at_a_time_render_stops_inside_a_tile() {
 /// for bit a render of that many.
 #[test]
 fn a_whole_range_pass_stops_inside_a_tile_and_keeps_its_chunks() {
-    let s = load_scene(
-        None,
-        &Overrides {
-            spp: Some(1 << 16),
-            resolution: Some((16, 16)),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let s = one_tile(1 << 16);
     let mut state = RenderState::new(Job::full(&s).unwrap(), s.media.len());
     let flag = AtomicBool::new(false);
-    let finish = std::thread::scope(|scope| {
-        scope.spawn(|| {
-            std::thread::sleep(std::time::Duration::from_millis(200));
-            flag.store(true, Ordering::Relaxed);
-        });
-        with_threads(Some(1), || {
-            let mut c = Controls {
-                pass_size: PassSize::Whole,
-                interrupt: Some(&flag),
-                ..Default::default()
-            };
-            render::pass::run(&s, &mut state, &mut c, &NoProgress).unwrap()
-        })
-        .unwrap()
+    let finish = interrupted_after_200ms(&flag, || {
+        let mut c = Controls {
+            pass_size: PassSize::Whole,
+            interrupt: Some(&flag),
+            ..Default::default()
+        };
+        render::pass::run(&s, &mut state, &mut c, &NoProgress).unwrap()
     });
     let (lo, hi) = state.spp_done();
     assert_eq!(finish, Finish::Interrupted);
@@ -234,15 +229,7 @@ fn a_whole_range_pass_stops_inside_a_tile_and_keeps_its_chunks() {
         lo == hi && lo > 0 && lo < 1 << 16 && lo % 64 == 0,
         "{lo} {hi}"
     );
-    let k = load_scene(
-        None,
-        &Overrides {
-            spp: Some(lo),
-            resolution: Some((16, 16)),
-            ..Default::default()
-        },
-    )
-    .unwrap();
+    let k = one_tile(lo);
     let (exact, _) = run(&k, Job::full(&k).unwrap(), PassSize::Auto, 1);
     assert_eq!(
         state.output(finish).image.mean,
