@@ -37,13 +37,25 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
         m.bias2,
         m.bias2_se,
         z_text(m.bias_z()),
-        if reference.variance.iter().flatten().any(|&v| v > 0.0) {
-            "uses both variance layers"
-        } else {
-            "uses the test image's variance layer: the reference has none"
+        match (has_variance(test), has_variance(reference)) {
+            (true, true) => "uses both variance layers",
+            (true, false) => "uses the test image's variance layer: the reference has none",
+            (false, true) => "uses the reference's variance layer: the test image has none",
+            (false, false) => "neither image has a variance layer",
         },
         correlated_hint(m),
     )
+}
+
+/// Whether `img` has a variance layer (not all zeros: a ray-marched image's
+/// is zeroed on reading).
+fn has_variance(img: &Image) -> bool {
+    img.variance.iter().flatten().any(|&v| v > 0.0)
+}
+
+/// Mean samples per pixel of `img`.
+fn mean_spp(img: &Image) -> f64 {
+    img.samples.iter().map(|&n| n as f64).sum::<f64>() / img.len().max(1) as f64
 }
 
 /// `= z`, or why there is none: a spread over fewer than
@@ -265,7 +277,13 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         message: format!("{message} ({})", reference.display()),
     })?;
     println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
-    let spp = t.samples.iter().map(|&n| n as f64).sum::<f64>() / t.len().max(1) as f64;
+    // The scan is judged by the samples behind the variance layers it uses
+    // (a ray-marched test image has 4 "samples" and no layer; round 9).
+    let spp = [&t, &r]
+        .into_iter()
+        .filter(|i| has_variance(i))
+        .map(mean_spp)
+        .fold(f64::INFINITY, f64::min);
     println!("{}", format_pixel_scan(&pixel_z_scan(&t, &r), spp));
     for n in &notes {
         println!("{n}");
@@ -373,9 +391,26 @@ mod tests {
         let m = metrics::metrics(&a, &b, COMPARE_EPSILON).unwrap();
         let text = format_metrics(&m, &a, &b, COMPARE_EPSILON);
         assert!(
-            text.contains("MSE") && text.contains("the reference has none"),
+            text.contains("MSE") && text.contains("neither image has a variance layer"),
             "{text}"
         );
+        // The label names the image whose layer is used (a ray-marched test
+        // image has none; round 9's F10).
+        let mut with_var = b.clone();
+        with_var.variance.fill([1e-3; 3]);
+        for (x, r, label) in [
+            (&with_var, &b, "the reference has none"),
+            (&b, &with_var, "the test image has none"),
+            (&with_var, &with_var, "uses both variance layers"),
+        ] {
+            let text = format_metrics(
+                &metrics::metrics(x, r, COMPARE_EPSILON).unwrap(),
+                x,
+                r,
+                0.01,
+            );
+            assert!(text.contains(label), "{text}");
+        }
         // A NaN pixel is named, not turned into NaN metrics.
         let mut bad = a.clone();
         bad.mean[5] = [f32::NAN, 0.0, 0.0];
