@@ -691,36 +691,50 @@ fn direct_light(
         d_in,
     } = lobe
     {
-        if !fibonacci_resolves(&lobe) {
-            let mut sum = lights_by_rules(
+        // Decided once here: a resolved mixture's rules below reuse it.
+        if fibonacci_resolves(&lobe) {
+            return lights_by_rules(
                 scene,
                 rm,
                 p,
                 surface,
                 medium,
                 lobe,
-                LightKinds::Exact,
+                LightKinds::All,
+                Some(true),
                 counters,
             );
-            for (w, component) in mixture.components() {
-                let phase = PhaseFunction::from(*component);
-                let part = Lobe::Phase {
-                    phase: &phase,
-                    d_in,
-                };
-                sum += w * lights_by_rules(
-                    scene,
-                    rm,
-                    p,
-                    surface,
-                    medium,
-                    part,
-                    LightKinds::Quadrature,
-                    counters,
-                );
-            }
-            return sum;
         }
+        let mut sum = lights_by_rules(
+            scene,
+            rm,
+            p,
+            surface,
+            medium,
+            lobe,
+            LightKinds::Exact,
+            Some(false),
+            counters,
+        );
+        for (w, component) in mixture.components() {
+            let phase = PhaseFunction::from(*component);
+            let part = Lobe::Phase {
+                phase: &phase,
+                d_in,
+            };
+            sum += w * lights_by_rules(
+                scene,
+                rm,
+                p,
+                surface,
+                medium,
+                part,
+                LightKinds::Quadrature,
+                None,
+                counters,
+            );
+        }
+        return sum;
     }
     lights_by_rules(
         scene,
@@ -730,6 +744,7 @@ fn direct_light(
         medium,
         lobe,
         LightKinds::All,
+        None,
         counters,
     )
 }
@@ -745,7 +760,8 @@ enum LightKinds {
 }
 
 /// [`direct_light`] of the lights of `kinds` for one lobe, by the rules
-/// described there.
+/// described there; `resolved` is [`fibonacci_resolves`] of the lobe if the
+/// caller already knows it.
 #[allow(clippy::too_many_arguments)]
 fn lights_by_rules(
     scene: &Scene,
@@ -755,12 +771,13 @@ fn lights_by_rules(
     medium: Option<u32>,
     lobe: Lobe,
     kinds: LightKinds,
+    resolved: Option<bool>,
     counters: &mut Counters,
 ) -> Rgb {
     let f = |d: Vec3| lobe.eval_pdf(d).0;
     // Whether the Fibonacci directions resolve the lobe: once per point,
     // and only for the lights that ask.
-    let resolved = std::cell::OnceCell::new();
+    let resolved = resolved.map_or_else(std::cell::OnceCell::new, std::cell::OnceCell::from);
     let resolves = || *resolved.get_or_init(|| fibonacci_resolves(&lobe));
     let mut sum = Rgb::ZERO;
     let origin_for = |d: Vec3| match surface {
