@@ -74,12 +74,20 @@ pub struct RenderOptions {
 /// How `voltrace render` ended (the binary turns it into the exit status).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum RenderStatus {
-    /// Finished (all samples, or the time limit): exit 0.
+    /// Finished (all samples, or an image's time limit): exit 0.
     Done,
     /// Stopped by a signal after writing the checkpoint and the image so
     /// far: exit 128 + signal.
     Interrupted(i32),
+    /// A part file stopped by the time limit before the end of its range:
+    /// written, resumable, but not yet mergeable, so not a success (a Slurm
+    /// `afterok` merge must not start): exit [`EXIT_UNFINISHED`].
+    Unfinished,
 }
+
+/// Exit status of a part stopped by its time limit ([`RenderStatus::Unfinished`]):
+/// 75, `EX_TEMPFAIL` of BSD's sysexits ("try again later").
+pub const EXIT_UNFINISHED: u8 = 75;
 
 /// Loads the scene named by `path`, or the built-in default scene, and
 /// prints its warnings on stderr (one `warning:` line each).
@@ -271,6 +279,7 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
         ));
     }
     if opts.resume.is_some()
+        && !resume_is_auto(opts)
         && (opts.samples.is_some() || opts.crop.is_some() || opts.shard.is_some())
     {
         return Err(usage(
@@ -280,9 +289,6 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
     }
     if opts.samples.is_some() && opts.shard.is_some() {
         return Err(usage("give either --samples or --shard, not both"));
-    }
-    if opts.checkpoint_every_s.is_some() && opts.checkpoint.is_none() && opts.resume.is_none() {
-        return Err(usage("--checkpoint-every needs --checkpoint PATH"));
     }
     // `--time-limit none` (infinity) switches a scene's limit off.
     for (flag, v, off) in [
@@ -427,10 +433,106 @@ impl Start {
     }
 }
 
+/// Whether `--resume auto` was given ([`auto_resume`]). A file named
+/// `auto` is `--resume ./auto` (a checkpoint voltrace writes is always a
+/// `.npz`).
+fn resume_is_auto(opts: &RenderOptions) -> bool {
+    opts.resume.as_deref() == Some(Path::new("auto"))
+}
+
+/// `--resume auto`: the file this run continues, if there is one. The
+/// candidates are `--checkpoint`'s file and, for a part output `P`, `P`
+/// itself (a part stopped by a time limit) and `P.partial.npz` (an
+/// interrupted attempt's state, also written every `--checkpoint-every`).
+/// Each that exists must be this render (identity, sample range, window;
+/// a whole-range checkpoint may have another spp, which `--resume`
+/// extends or refuses): anything else is an error naming the file, never
+/// silently replaced (hostile round 10: the shipped Slurm array script
+/// re-ran an interrupted or timed-out task from sample 0, and an
+/// environment without `SHARDS` replaced a finished part with the whole
+/// render). Of several, the one with the most samples is continued; none
+/// means a fresh start.
+fn auto_resume(
+    plan: &OutputPlan,
+    checkpoint: Option<&Path>,
+    identity: &Identity,
+    job: &Job,
+) -> Result<Option<(PathBuf, bool)>> {
+    let mut candidates: Vec<PathBuf> = checkpoint.map(Path::to_path_buf).into_iter().collect();
+    if plan.kind == OutputKind::Part {
+        candidates.push(plan.path.clone());
+        candidates.push(plan.partial().path);
+    }
+    if candidates.is_empty() {
+        return Err(usage(
+            "--resume auto continues this render's checkpoint (--checkpoint PATH) or part file \
+             (a .npz output): this render has neither",
+        ));
+    }
+    let mut best: Option<(PathBuf, bool, u64)> = None;
+    for c in candidates {
+        if !c.is_file() || best.as_ref().is_some_and(|(b, ..)| same_file_path(b, &c)) {
+            continue;
+        }
+        let refuse = |why: String| Error::File {
+            file: c.clone(),
+            message: format!("--resume auto: {why}; delete the file to start over"),
+        };
+        let (meta, tile_done) = part::read_header(&c).map_err(|_| {
+            refuse("the file exists and is not a voltrace checkpoint or part file".into())
+        })?;
+        if let Some(d) = identity.differences(&meta.identity, "this run", "the file") {
+            return Err(refuse(format!("cannot continue it: {d}")));
+        }
+        let whole = |s: [u32; 2], spp: u32| s == [0, spp];
+        let crop = [job.crop.x0, job.crop.y0, job.crop.x1, job.crop.y1];
+        let same_range = meta.samples == [job.samples.start, job.samples.end]
+            || (whole(meta.samples, meta.spp)
+                && whole([job.samples.start, job.samples.end], job.spp));
+        if !same_range || meta.crop != crop || (meta.width, meta.height) != (job.width, job.height)
+        {
+            return Err(refuse(format!(
+                "cannot continue it: it holds sample indices {}..{} of window {} of a {}x{} \
+                 {}-spp render, and this run renders {}..{} of window {} of {}x{} at {} spp",
+                meta.samples[0],
+                meta.samples[1],
+                Rect {
+                    x0: meta.crop[0],
+                    y0: meta.crop[1],
+                    x1: meta.crop[2],
+                    y1: meta.crop[3]
+                },
+                meta.width,
+                meta.height,
+                meta.spp,
+                job.samples.start,
+                job.samples.end,
+                job.crop,
+                job.width,
+                job.height,
+                job.spp
+            )));
+        }
+        let done: u64 = tile_done.iter().map(|&n| u64::from(n)).sum();
+        let better = best
+            .as_ref()
+            .is_none_or(|&(_, complete, d)| (meta.complete, done) > (complete, d));
+        if better {
+            best = Some((c, meta.complete, done));
+        }
+    }
+    Ok(best.map(|(c, complete, _)| (c, complete)))
+}
+
 /// The state to start from: a fresh job, or the checkpoint being resumed
 /// (checked against this scene and build).
-fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Result<Start> {
-    let Some(ckpt) = &opts.resume else {
+fn initial_state(
+    resume: Option<&Path>,
+    opts: &RenderOptions,
+    scene: &Scene,
+    identity: &Identity,
+) -> Result<Start> {
+    let Some(ckpt) = resume else {
         let samples = match opts.shard {
             Some(spec) => {
                 let (i, n) = spec.resolve(&|k| std::env::var(k).ok()).map_err(usage)?;
@@ -444,6 +546,7 @@ fn initial_state(opts: &RenderOptions, scene: &Scene, identity: &Identity) -> Re
         let job = Job::new(scene, samples, opts.crop).map_err(usage)?;
         return Ok(Start::Fresh(job));
     };
+    let ckpt = &ckpt.to_path_buf();
     let (meta, _) = part::read_header(ckpt)?;
     if let Some(d) = identity.differences(&meta.identity, "this run", "the checkpoint") {
         return Err(Error::File {
@@ -513,7 +616,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         );
     }
     let identity = Identity::of(&scene);
-    let start = initial_state(opts, &scene, &identity)?;
+    let auto = resume_is_auto(opts);
+    let mut resume = opts.resume.clone().filter(|_| !auto);
+    let mut start = initial_state(resume.as_deref(), opts, &scene, &identity)?;
     let job = start.job().clone();
     let plan = OutputPlan::new(&opts.out.clone().unwrap_or_else(|| {
         if job.samples == (0..job.spp) {
@@ -531,31 +636,76 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             job.samples.end
         )));
     }
-    let checkpoint = opts.checkpoint.clone().or(opts.resume.clone());
+    if auto
+        && let Some((c, complete)) =
+            auto_resume(&plan, opts.checkpoint.as_deref(), &identity, &job)?
+    {
+        if complete && plan.kind == OutputKind::Part && same_file_path(&c, &plan.path) {
+            // A finished part of this render: a re-submitted array's
+            // finished tasks end here, at no cost.
+            remove_superseded_partials(&plan, &identity, &job, opts.quiet);
+            if !opts.quiet {
+                eprintln!(
+                    "{}: already holds this render's samples {}..{}: nothing to do",
+                    c.display(),
+                    job.samples.start,
+                    job.samples.end
+                );
+            }
+            return Ok(RenderStatus::Done);
+        }
+        if !opts.quiet {
+            eprintln!("--resume auto: continuing {}", c.display());
+        }
+        start = initial_state(Some(&c), opts, &scene, &identity)?;
+        resume = Some(c);
+    }
+    let job = start.job().clone();
+    let checkpoint = opts.checkpoint.clone().or(resume.clone());
     for f in plan.files().iter().chain(&plan.partial().files()) {
         output::check_output_dir(f, "--out")?;
     }
-    if plan.kind == OutputKind::Part {
-        check_npz_target(&plan.path, opts.resume.as_deref(), "--out", Kind::Part)?;
+    // Under `--resume auto` every existing candidate was checked to be this
+    // render, and the one with the most samples is continued: the others
+    // may be replaced.
+    if plan.kind == OutputKind::Part && !auto {
+        check_npz_target(&plan.path, resume.as_deref(), "--out", Kind::Part)?;
     }
+    // A part resumed in place (`--resume P --out P`, P a part file) is the
+    // one case where the checkpoint and the output may be one file: the
+    // part written last is itself resumable. So may an interrupted part's
+    // leftover, resumed into its proper name (`--resume P.partial.npz --out
+    // P.npz`; round 9).
+    let in_place = checkpoint.as_ref().is_some_and(|c| {
+        plan.kind == OutputKind::Part
+            && resume.as_deref() == Some(c.as_path())
+            && (same_file_path(&plan.path, c) || same_file_path(&plan.partial().path, c))
+    });
     if let Some(c) = &checkpoint {
         output::check_output_dir(c, "--checkpoint")?;
-        check_checkpoint_target(c, opts.resume.as_deref())?;
+        if !auto {
+            check_checkpoint_target(c, resume.as_deref())?;
+        }
         let same = |f: &PathBuf| same_file_path(f, c);
-        // A part resumed in place (`--resume P --out P`, P a part file) is
-        // the one case where they may be one file: the part written last is
-        // itself resumable.
-        // So may an interrupted part's leftover, resumed into its proper
-        // name (`--resume P.partial.npz --out P.npz`; round 9).
-        let in_place = plan.kind == OutputKind::Part
-            && opts.resume.as_deref() == Some(c.as_path())
-            && (same_file_path(&plan.path, c) || same_file_path(&plan.partial().path, c));
         if !in_place && (plan.files().iter().any(same) || plan.partial().files().iter().any(same)) {
             return Err(usage(format!(
                 "--checkpoint {}: the same file as the output",
                 c.display()
             )));
         }
+    }
+    // A part's state between passes goes to its NAME.partial.npz, the file
+    // an interrupted run writes and `--resume auto` continues: every
+    // `--checkpoint-every` seconds (a SIGKILL, a node failure, then loses
+    // at most that much), with no separate final checkpoint (the part is
+    // itself resumable; hostile round 10). Other renders checkpoint to
+    // `--checkpoint` (or the file resumed).
+    let part_state = plan.kind == OutputKind::Part && (checkpoint.is_none() || in_place);
+    if opts.checkpoint_every_s.is_some() && checkpoint.is_none() && !part_state {
+        return Err(usage(
+            "--checkpoint-every needs --checkpoint PATH (or a .npz part output, whose state \
+             goes to NAME.partial.npz)",
+        ));
     }
     let info = |kind| Info {
         kind,
@@ -568,6 +718,11 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     };
     let checkpoint_info = info(Kind::Checkpoint);
     let part_info = info(Kind::Part);
+    let (state_file, state_info) = if part_state {
+        (Some(plan.partial().path), &part_info)
+    } else {
+        (checkpoint.clone(), &checkpoint_info)
+    };
 
     let progress: Box<dyn Progress> = match (opts.quiet, opts.progress) {
         (true, _) | (_, ProgressMode::None) => Box::new(NoProgress),
@@ -610,7 +765,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                  the end; use --samples-per-pass auto or a smaller pass"
             );
         }
-        if let (Some(e), Some(_)) = (opts.checkpoint_every_s, &checkpoint) {
+        if let (Some(e), Some(_)) = (opts.checkpoint_every_s, &state_file) {
             eprintln!(
                 "warning: periodic checkpoints (--checkpoint-every {e}) are written between \
                  passes, and this render is one pass of {range} samples per pixel: only the \
@@ -638,8 +793,8 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                 // (a full disk) is warned about, and the render goes on
                 // (hostile round 8: the render aborted and wrote nothing).
                 let mut write_checkpoint = |s: &RenderState| {
-                    if let Some(c) = &checkpoint
-                        && let Err(e) = part::write(c, s, &checkpoint_info)
+                    if let Some(c) = &state_file
+                        && let Err(e) = part::write(c, s, state_info)
                     {
                         eprintln!("warning: periodic checkpoint not written ({e}); rendering on");
                     }
@@ -649,7 +804,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                     time_limit_s: scene.settings.time_limit_s,
                     pass_size,
                     interrupt: flag,
-                    checkpoint_every_s: opts.checkpoint_every_s.filter(|_| checkpoint.is_some()),
+                    checkpoint_every_s: opts.checkpoint_every_s.filter(|_| state_file.is_some()),
                     checkpoint: Some(&mut write_checkpoint),
                 };
                 let scene = &scene;
@@ -661,7 +816,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             };
             // The final checkpoint's failure does not cost the image: it is
             // reported once the image is written.
-            if let Some(c) = &checkpoint
+            if let Some(c) = checkpoint.as_ref().filter(|_| !part_state)
                 && let Err(e) = part::write(c, &state, &checkpoint_info)
             {
                 checkpoint_error = Some(e);
@@ -698,30 +853,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         scene.settings.preview_exposure,
     )?;
     if finish != Finish::Interrupted {
-        // An interrupted earlier run of this output left its image so far
-        // as NAME.partial.EXT; the finished output supersedes it, and left
-        // in place a part's leftover matched the merge's `part-*.npz` glob
-        // and overlapped the re-run task's part (hostile round 8).
-        // Only an attempt at this same render is superseded (round 9).
-        let partial = plan_for_partials.partial();
-        if partial.path.is_file() {
-            if is_partial_of(&partial.path, &identity, &job) {
-                for f in partial.files() {
-                    if f.is_file() && std::fs::remove_file(&f).is_ok() && !opts.quiet {
-                        eprintln!(
-                            "removed {}: an interrupted earlier attempt at this render, superseded",
-                            f.display()
-                        );
-                    }
-                }
-            } else {
-                eprintln!(
-                    "warning: left {} in place: an interrupted run of another render (scene, \
-                     settings, seed, samples or window differ); delete it if it is not wanted",
-                    partial.path.display()
-                );
-            }
-        }
+        remove_superseded_partials(&plan_for_partials, &identity, &job, opts.quiet);
     }
     if out.nonfinite > 0 {
         eprintln!(
@@ -732,7 +864,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     }
     if !opts.quiet {
         eprintln!("{}", render::summary(&scene, &out));
-        if let Some(c) = &checkpoint
+        if let Some(c) = checkpoint.as_ref().filter(|_| !part_state)
             && checkpoint_error.is_none()
         {
             eprintln!("checkpoint {}", c.display());
@@ -752,15 +884,57 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                     "interrupted by {}: the image so far is {}{}",
                     signals::name(sig),
                     target.path.display(),
-                    checkpoint.as_ref().map_or(String::new(), |c| format!(
-                        "; continue with --resume {}",
-                        c.display()
-                    ))
+                    if part_state {
+                        "; continue it with the same command and --resume auto".to_string()
+                    } else {
+                        checkpoint.as_ref().map_or(String::new(), |c| {
+                            format!("; continue with --resume {}", c.display())
+                        })
+                    }
                 );
             }
             Ok(RenderStatus::Interrupted(sig))
         }
+        (Finish::TimeLimit, _) if part_state => {
+            let (done, _) = state.as_ref().map_or((0, 0), |s| s.spp_done());
+            eprintln!(
+                "unfinished: {} holds {done} of its {} samples per pixel (the time limit): \
+                 continue it with the same command and --resume auto",
+                target.path.display(),
+                job.samples.end - job.samples.start
+            );
+            Ok(RenderStatus::Unfinished)
+        }
         _ => Ok(RenderStatus::Done),
+    }
+}
+
+/// Removes the output's `NAME.partial.*` left by an interrupted earlier run,
+/// once the output is written: the finished output supersedes it, and left
+/// in place a part's leftover matched the merge's `part-*.npz` glob and
+/// overlapped the re-run task's part (hostile round 8). Only an attempt at
+/// this same render is superseded (round 9); another is left with a
+/// warning.
+fn remove_superseded_partials(plan: &OutputPlan, identity: &Identity, job: &Job, quiet: bool) {
+    let partial = plan.partial();
+    if !partial.path.is_file() {
+        return;
+    }
+    if is_partial_of(&partial.path, identity, job) {
+        for f in partial.files() {
+            if f.is_file() && std::fs::remove_file(&f).is_ok() && !quiet {
+                eprintln!(
+                    "removed {}: an interrupted earlier attempt at this render, superseded",
+                    f.display()
+                );
+            }
+        }
+    } else {
+        eprintln!(
+            "warning: left {} in place: an interrupted run of another render (scene, \
+             settings, seed, samples or window differ); delete it if it is not wanted",
+            partial.path.display()
+        );
     }
 }
 

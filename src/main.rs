@@ -95,14 +95,18 @@ struct RenderArgs {
     /// --checkpoint-every seconds, and at the end.
     #[arg(long, value_name = "PATH")]
     checkpoint: Option<PathBuf>,
-    /// Seconds between periodic checkpoints (needs --checkpoint).
+    /// Seconds between periodic checkpoints (needs --checkpoint, or a .npz
+    /// part output, whose state then goes to NAME.partial.npz).
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true, value_parser = parse_seconds)]
     checkpoint_every: Option<f64>,
     /// Continue the render saved in CHECKPOINT (give the same scene and
     /// flags; --spp may be raised). Keeps checkpointing to it unless
     /// --checkpoint says otherwise. The result equals an uninterrupted
-    /// render bit for bit.
-    #[arg(long, value_name = "CHECKPOINT")]
+    /// render bit for bit. "auto": continue this render's --checkpoint, or
+    /// its part output (NAME.npz stopped by a time limit, NAME.partial.npz
+    /// of an interrupted run), if one exists, else start; a finished part
+    /// is left as it is. For job scripts: the same command every time.
+    #[arg(long, value_name = "CHECKPOINT|auto")]
     resume: Option<PathBuf>,
     /// Render only sample indices A..B (0 <= A < B <= spp) of every pixel and
     /// write a part file (.npz) for `voltrace merge`.
@@ -363,6 +367,7 @@ fn main() -> ExitCode {
     match result {
         Ok(RenderStatus::Done) => ExitCode::SUCCESS,
         Ok(RenderStatus::Interrupted(sig)) => ExitCode::from((128 + sig).clamp(1, 255) as u8),
+        Ok(RenderStatus::Unfinished) => ExitCode::from(app::EXIT_UNFINISHED),
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

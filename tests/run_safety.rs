@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{bytes, exr_attribute, run_err, run_ok, tmp_dir};
+use common::{bytes, exr_attribute, run_err, run_ok, run_unfinished, tmp_dir};
 use voltrace::output::attributes;
 
 const BASE: [&str; 8] = [
@@ -215,7 +215,7 @@ fn paths_are_compared_as_files_and_incomplete_parts_are_named() {
         a.extend_from_slice(extra);
         a
     };
-    run_ok(
+    run_unfinished(
         &d,
         &shard("0/2", &["--out", "p0.npz", "--time-limit", "1e-9"]),
     );
@@ -323,7 +323,7 @@ fn guards_keep_other_renders_and_unfinished_parts() {
     assert!(d.join("p.partial.npz").exists());
     // An unfinished part is not replaced by a fresh run; a finished part is
     // not taken as a checkpoint.
-    run_ok(
+    run_unfinished(
         &d,
         &with(
             &BASE,

@@ -13,7 +13,7 @@ spec:
       containers:
         - name: merge
           image: voltrace:latest
-          command: ["sh", "-c", "voltrace merge /data/parts/part-*.npz --out /data/render.exr"]
+          command: ["sh", "-c", "voltrace merge $(ls /data/parts/part-*.npz | grep -v '[.]partial[.]npz$') --out /data/render.exr"]
           volumeMounts:
             - { name: data, mountPath: /data }
       volumes:

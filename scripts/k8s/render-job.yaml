@@ -8,7 +8,9 @@
 #   kubectl apply -f merge-job.yaml
 #
 # A part is reproducible bytes: a failed index is retried by Kubernetes
-# (backoffLimitPerIndex) and writes the same file. The image and the
+# (backoffLimitPerIndex) and writes the same file; with --resume auto a
+# retried pod continues its part-I.partial.npz (written on SIGTERM, e.g. an
+# eviction, and every 600 s) and a finished part is left as it is. The image and the
 # volume are placeholders: an image with `voltrace` on the PATH and the
 # scene under /data, and a ReadWriteMany claim shared by every pod.
 apiVersion: batch/v1
@@ -27,7 +29,8 @@ spec:
         - name: render
           image: voltrace:latest
           command: ["voltrace", "render", "/data/scene.toml", "--spp", "4096",
-                    "--shard", "auto/8", "--threads", "4", "--progress", "none",
+                    "--shard", "auto/8", "--resume", "auto", "--checkpoint-every", "600",
+                    "--threads", "4", "--progress", "none",
                     "--out", "/data/parts/part-$(JOB_COMPLETION_INDEX).npz"]
           resources:
             requests: { cpu: "4" }

@@ -9,15 +9,23 @@
 # (submit-render.sh does both.) The binary is $VOLTRACE (default: voltrace on
 # the PATH). The --array given to sbatch wins over the line below.
 #
-# A part is reproducible bytes, so a failed task I is re-run alone, with the
-# same arguments: `SHARDS=N sbatch --array=I render-array.sbatch ...`. (A bare
-# `--array=I` would be a 1-task array, and `--shard auto` the whole range;
-# SHARDS=N makes it `--shard I/N`, I = SLURM_ARRAY_TASK_ID.) See
-# docs/CLUSTER.md.
+# Every task runs with --resume auto: re-submitting the same array (or
+# Slurm requeueing a task after a time limit, a preemption or a node
+# failure) continues each task's interrupted or time-limited part from its
+# saved state (PARTS/part-I.partial.npz, written on SIGTERM and every
+# $VOLTRACE_CHECKPOINT_EVERY seconds, default 600), and a task whose part is
+# finished ends at once ("nothing to do"). A part holding another render
+# (other scene, flags or shard count) is an error, never replaced. A task
+# whose part stops at a scene's time limit exits 75, so the afterok merge
+# waits. To re-run one task I alone (the I of part-I.npz):
+# `sbatch --export=ALL,SHARDS=N --array=I render-array.sbatch ...` (a bare
+# `--array=I` would be a 1-task array, and `--shard auto` the whole range,
+# which --resume auto then refuses). See docs/CLUSTER.md.
 #SBATCH --job-name=voltrace-render
 #SBATCH --array=0-7
 #SBATCH --cpus-per-task=1
 #SBATCH --output=voltrace-render-%A_%a.log
+#SBATCH --open-mode=append
 set -euo pipefail
 [ $# -ge 1 ] || { echo "usage: sbatch render-array.sbatch PARTS [SCENE] [RENDER FLAGS...]" >&2; exit 2; }
 parts=$1; shift
@@ -28,5 +36,7 @@ else
   index=$(( (SLURM_ARRAY_TASK_ID - ${SLURM_ARRAY_TASK_MIN:-0}) / ${SLURM_ARRAY_TASK_STEP:-1} ))
   shard=auto
 fi
-exec "${VOLTRACE:-voltrace}" render "$@" --shard "$shard" --progress none \
+echo "voltrace-render: task ${SLURM_ARRAY_TASK_ID} (part $index), job ${SLURM_JOB_ID:-?}, $(date -u +%FT%TZ)"
+exec "${VOLTRACE:-voltrace}" render "$@" --shard "$shard" --resume auto \
+  --checkpoint-every "${VOLTRACE_CHECKPOINT_EVERY:-600}" --progress none \
   --threads "${SLURM_CPUS_PER_TASK:-1}" --out "$parts/part-$index.npz"

@@ -235,7 +235,19 @@ impl<R: Read + Seek> NpzReader<R> {
                 i += 1;
             }
         }
-        Ok(())
+        // The zip reader checks an entry's stored CRC-32 only when a read
+        // finds its end, which reading exactly the array's bytes never does:
+        // one flipped bit in a part on a flaky file system merged into a
+        // wrong pixel without a word (hostile round 10). This last read
+        // makes the check.
+        match f.read(&mut [0u8; 1]) {
+            Ok(0) => Ok(()),
+            Ok(_) => Err(fail("data beyond the array's shape".into())),
+            Err(e) => Err(fail(format!(
+                "{e}: the file is damaged (its contents do not match the checksum stored with \
+                 them)"
+            ))),
+        }
     }
 }
 

@@ -6,6 +6,10 @@
 #      job (--dependency=afterok): the merged EXR must equal the same render
 #      done in one process byte for byte; task 3 re-run alone must write the
 #      same part bytes;
+#   1b. an interrupted task (SIGTERM through scancel -b, after a periodic
+#      state write), then the same array re-submitted: the interrupted task
+#      continues its part-0.partial.npz, the finished one does nothing, and
+#      the merge equals the one-process render byte for byte;
 #   2. tests/cluster/study.toml as the chain reference parts (8 tasks) ->
 #      reference merge -> rows (8 tasks) -> collect, next to the same study
 #      run in one process (the Rust test compares the two).
@@ -99,6 +103,39 @@ check_completed "${jid%%;*}"
 cmp part-3.first.npz parts/part-3.npz || fail "the re-run task 3 wrote other bytes"
 [ "$(ls parts/part-*.npz | wc -l)" -eq 8 ] || fail "the re-run wrote another part: $(ls parts)"
 say "task 3 re-run alone in $(dt "$t") s: the same part bytes"
+
+# 1b. Interrupted, re-submitted, continued (hostile round 10: a re-run
+# started from sample 0 and threw the saved state away).
+mkdir -p "$work/resume"; cd "$work/resume"
+long_flags=(--resolution 40,28 --spp 2048 --no-timings)
+t=$(now)
+"$VOLTRACE" render "${long_flags[@]}" -q --threads 2 --out single.exr
+say "single longer render in $(dt "$t") s"
+t=$(now)
+jid=$(VOLTRACE_CHECKPOINT_EVERY=0.3 sbatch --parsable --array=0-1 \
+  "$scripts/render-array.sbatch" parts "${long_flags[@]}")
+jid=${jid%%;*}
+for _ in $(seq 1 1200); do [ -f parts/part-0.partial.npz ] && break; sleep 0.05; done
+[ -f parts/part-0.partial.npz ] || fail "task 0 wrote no periodic state"
+scancel -b --signal=TERM "${jid}_0"
+wait_jobs "$jid"
+[ ! -f parts/part-0.npz ] || fail "task 0 finished before the signal: make the render longer"
+[ -f parts/part-0.partial.npz ] || fail "the interrupted task 0 left no part-0.partial.npz"
+jid2=$(VOLTRACE_CHECKPOINT_EVERY=0.3 sbatch --parsable --array=0-1 \
+  "$scripts/render-array.sbatch" parts "${long_flags[@]}")
+jid2=${jid2%%;*}
+wait_jobs "$jid2"
+check_completed "$jid2"
+grep -q "continuing parts/part-0.partial.npz" "voltrace-render-${jid2}_0.log" \
+  || fail "the re-submitted task 0 did not continue its state: $(cat "voltrace-render-${jid2}_0.log")"
+grep -q "nothing to do" "voltrace-render-${jid2}_1.log" \
+  || fail "the re-submitted finished task 1 rendered again: $(cat "voltrace-render-${jid2}_1.log")"
+[ ! -f parts/part-0.partial.npz ] || fail "the superseded part-0.partial.npz was left"
+mjid=$(sbatch --parsable "$scripts/merge.sbatch" parts merged.exr)
+wait_jobs "${mjid%%;*}"
+check_completed "${mjid%%;*}"
+cmp single.exr merged.exr || fail "the continued render differs from the single render"
+say "interrupted task continued by re-submitting the array in $(dt "$t") s: merged.exr = single.exr"
 
 # 2. The study.
 mkdir -p "$work/study"; cd "$work/study"

@@ -102,6 +102,20 @@ pub fn run_err(dir: &Path, args: &[&str]) -> String {
     err
 }
 
+/// Runs the binary with `args` in `dir`; panics unless it ends with a part
+/// stopped by its time limit (exit 75, `voltrace::app::EXIT_UNFINISHED`).
+/// Returns stderr.
+pub fn run_unfinished(dir: &Path, args: &[&str]) -> String {
+    let out = voltrace(dir).args(args).output().expect("run voltrace");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(i32::from(voltrace::app::EXIT_UNFINISHED)),
+        "voltrace {args:?}: {err}"
+    );
+    err
+}
+
 /// The bytes of a file (panics with its name).
 pub fn bytes(path: &Path) -> Vec<u8> {
     std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
