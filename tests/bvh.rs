@@ -465,7 +465,13 @@ fn rays_leaving_surfaces() {
         let (ray, t_min) = if i % 2 == 0 {
             (Ray::new(p, d), 1e-4)
         } else {
-            (Ray::new(offset_ray_origin(p, p_error, ng, d), d), 0.0)
+            (
+                Ray::new(
+                    offset_ray_origin(p, p_error, ng, d, f32::INFINITY, Vec3::ZERO),
+                    d,
+                ),
+                0.0,
+            )
         };
         if let Some(f) = compare(&accel, tris, &ray, t_min, f32::INFINITY) {
             failures.push(f);

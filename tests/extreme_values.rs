@@ -428,7 +428,11 @@ fn shadow_rays_leaving_a_floor_in_a_dense_layer_far_from_the_origin_see_all_of_i
 fn shadow_rays_from_a_floor_in_a_dense_layer_to_a_point_light_in_it_see_all_of_it() {
     // The layer above, a point light of intensity 1 at (0, 1000.001, 0)
     // inside it, and a camera looking straight down at the floor point
-    // q = (0.001, 1000, 0) through a pixel 1e-6 wide. The shadow ray ends at
+    // q = (0.001, 1000, 0) through a view 1e-9 wide (the pixels' points then
+    // differ by about one f32 spacing of 0.001, 1.2e-10, and their values by
+    // 6e-7 relative; at 1e-6 they differed by 6.4e-4, which the barycentric
+    // hit point, placed to 6e-5 on the 1000-wide floor, had hidden by
+    // putting every pixel at q). The shadow ray ends at
     // the light, so its segment from the floor is the distance `r` itself:
     // L = (rho / pi) cos(theta) / r^2 exp(-sigma r) exp(-sigma h). A segment
     // from the shadow ray's origin, 1.8e-4 over the floor, was short by that
@@ -445,7 +449,7 @@ fn shadow_rays_from_a_floor_in_a_dense_layer_to_a_point_light_in_it_see_all_of_i
             .replace("from = [0.0, 1004.330127, 2.5]", "from = [0.001, 1004.0, 0.0]")
             .replace(
                 "at = [0.0, 1000.0, 0.0]\nwidth = 1.0",
-                "at = [0.001, 1000.0, 0.0]\nup = [0.0, 0.0, 1.0]\nwidth = 1e-6",
+                "at = [0.001, 1000.0, 0.0]\nup = [0.0, 0.0, 1.0]\nwidth = 1e-9",
             )
     };
     let (dx, dy) = (0.001f32 as f64, (y_light - 1000.0) as f64);

@@ -304,9 +304,12 @@ impl TriangleSoa {
 }
 
 /// Whether a triangle goes into the accelerator: finite vertices and a
-/// non-zero, finite area (degenerate triangles are never hit).
+/// non-zero, finite area (degenerate triangles are never hit). In f64: the
+/// squared area overflowed f32 for edges above 4.3e9, and such triangles were
+/// left out as degenerate without a word (hostile round 10).
 fn searched(t: &[Vec3; 3]) -> bool {
-    let area2 = (t[1] - t[0]).cross(t[2] - t[0]).length_squared();
+    let [a, b, c] = t.map(|v| v.as_dvec3());
+    let area2 = (b - a).cross(c - a).length_squared();
     area2 > 0.0 && area2.is_finite() && t.iter().all(|v| v.is_finite())
 }
 

@@ -16,6 +16,11 @@ pub struct SignedVolume {
     pub magnitude: f64,
 }
 
+/// Largest magnitude of a vertex coordinate, scene units: the watertight
+/// triangle test multiplies two sheared coordinates in f32, which stays
+/// finite up to about 1e19 (hostile round 10: larger triangles vanished).
+pub const MAX_COORDINATE: f32 = 1e18;
+
 impl SignedVolume {
     /// Relative tolerance below which the volume counts as zero.
     const TOLERANCE: f64 = 1e-9;
@@ -72,20 +77,33 @@ impl Mesh {
     pub fn area(&self) -> f32 {
         let sum: f64 = (0..self.indices.len())
             .map(|i| {
-                let [a, b, c] = self.triangle(i);
-                0.5 * f64::from((b - a).cross(c - a).length())
+                let [a, b, c] = self.triangle(i).map(|v| v.as_dvec3());
+                0.5 * (b - a).cross(c - a).length()
             })
             .sum();
         sum as f32
     }
 
-    /// Checks that every index is in range, every position is finite and the
-    /// normals (if any) match the positions in number and are finite.
+    /// Checks that every index is in range, every position is finite and
+    /// within [`MAX_COORDINATE`], and the normals (if any) match the positions
+    /// in number and are finite.
     pub fn validate(&self) -> Result<(), String> {
         let n = self.positions.len();
         if let Some(i) = self.positions.iter().position(|p| !p.is_finite()) {
             return Err(format!(
                 "mesh '{}': vertex {i} has a non-finite position {:?}",
+                self.name, self.positions[i]
+            ));
+        }
+        if let Some(i) = self
+            .positions
+            .iter()
+            .position(|p| p.abs().max_element() > MAX_COORDINATE)
+        {
+            return Err(format!(
+                "mesh '{}': vertex {i} at {:?} is beyond {MAX_COORDINATE:e} from the origin \
+                 (after its transform): the f32 triangle test multiplies two coordinates, \
+                 which overflows there; scale the scene down",
                 self.name, self.positions[i]
             ));
         }

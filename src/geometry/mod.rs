@@ -49,15 +49,17 @@ use crate::math::Ray;
 pub struct SurfaceHit {
     /// Ray parameter (a distance for unit directions).
     pub t: f32,
-    /// Hit point, from the barycentric coordinates (more accurate than
-    /// `o + t d`): `v0 + b1 (v1 - v0) + b2 (v2 - v0)` evaluated in f64, which
-    /// lies on the triangle's plane, then rounded to f32.
+    /// Hit point ([`hit_point`]): from the barycentric coordinates,
+    /// `v0 + b1 (v1 - v0) + b2 (v2 - v0)` in f64, or along the ray, `o + t
+    /// d` in f64, whichever is placed more accurately within the plane
+    /// (the ray's on a triangle much larger than its distance), rounded to
+    /// f32.
     pub p: Vec3,
-    /// Bound on the rounding error of each component of `p`, scene units:
-    /// the point of the triangle's plane with barycentrics `(b1, b2)` lies in
-    /// `p +- p_error`. About half an f32 ulp of each coordinate. Rays leaving
-    /// the surface start at [`SurfaceHit::spawn_origin`], which is moved off
-    /// the plane by more than this.
+    /// Bound on the error of each component of `p` across the triangle's
+    /// plane, scene units: a point of the plane lies in `p +- p_error`.
+    /// About half an f32 ulp of each coordinate. Rays leaving the surface
+    /// start at [`SurfaceHit::spawn_origin`], which is moved off the plane
+    /// by more than this.
     pub p_error: Vec3,
     /// Geometric normal, unit, as wound: `normalize((v1 - v0) x (v2 - v0))`.
     /// Not flipped toward the ray: `dot(ng, ray.d) > 0` means the ray hit the
@@ -74,6 +76,14 @@ pub struct SurfaceHit {
     pub b1: f32,
     /// Barycentric coordinate of vertex 2.
     pub b2: f32,
+    /// A lower bound on the distance from `p` to the triangle's edges, scene
+    /// units (0 on or near an edge): how far [`SurfaceHit::spawn_origin`] may
+    /// move a new ray's origin sideways and stay over the triangle.
+    pub edge_room: f32,
+    /// Zero, or (for a point within two f32 spacings of an edge) the unit
+    /// vector in the triangle's plane from `p` toward its centroid, along
+    /// which [`SurfaceHit::spawn_origin`] pulls a new origin inside.
+    pub inward: Vec3,
 }
 
 /// All meshes of a scene, flattened into one triangle list (the triangles of
@@ -87,6 +97,9 @@ pub struct Geometry {
     tris: Vec<[Vec3; 3]>,
     /// Unit geometric normal per triangle (zero for degenerate triangles).
     ng: Vec<Vec3>,
+    /// Per triangle, the least of its three heights (twice its area over its
+    /// longest edge; 0 for a degenerate one), for [`SurfaceHit::edge_room`].
+    min_height: Vec<f32>,
     /// Vertex normals per triangle, for meshes that have them.
     vertex_normals: Vec<Option<[Vec3; 3]>>,
     /// Mesh index per triangle.
@@ -164,6 +177,7 @@ impl Geometry {
         }
         let mut tris = Vec::with_capacity(total);
         let mut ng = Vec::with_capacity(total);
+        let mut min_height = Vec::with_capacity(total);
         let mut vertex_normals = Vec::with_capacity(total);
         let mut mesh_of = Vec::with_capacity(total);
         let mut mesh_start = Vec::with_capacity(meshes.len() + 1);
@@ -174,6 +188,7 @@ impl Geometry {
                 let t = m.triangle(i);
                 tris.push(t);
                 ng.push(unit_normal(t));
+                min_height.push(least_height(t));
                 vertex_normals.push(m.normals.as_ref().map(|ns| idx.map(|j| ns[j as usize])));
                 mesh_of.push(k as u32);
             }
@@ -183,6 +198,7 @@ impl Geometry {
         Ok(Self {
             tris,
             ng,
+            min_height,
             vertex_normals,
             mesh_of,
             mesh_start,
@@ -321,7 +337,7 @@ impl Geometry {
     /// The closest surface hit with `t_min < t < t_max`.
     pub fn intersect(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<SurfaceHit> {
         let h = self.accel.intersect(ray, t_min, t_max)?;
-        Some(self.surface_hit(h))
+        Some(self.surface_hit(h, ray))
     }
 
     /// The closest raw hit with `t_min < t < t_max` (distance, triangle,
@@ -354,11 +370,10 @@ impl Geometry {
     }
 
     /// Completes a raw [`Hit`] (point, normals, mesh).
-    pub fn surface_hit(&self, h: Hit) -> SurfaceHit {
+    pub fn surface_hit(&self, h: Hit, ray: &Ray) -> SurfaceHit {
         let i = h.prim as usize;
-        let [v0, v1, v2] = self.tris[i];
         let b0 = 1.0 - h.b1 - h.b2;
-        let (p, p_error) = barycentric_point([v0, v1, v2], h.b1, h.b2);
+        let (p, p_error) = hit_point(self.tris[i], &h, ray);
         let ng = self.ng[i];
         let ns = match self.vertex_normals[i] {
             Some([n0, n1, n2]) => {
@@ -373,6 +388,21 @@ impl Geometry {
             }
             None => ng,
         };
+        // The distance to the edge opposite vertex j is b_j times that
+        // vertex's height, at least the least height; the barycentrics' f32
+        // error (about 2^-24, 2^-22 allowed) is taken off.
+        let least_b = b0.min(h.b1).min(h.b2) - 1.0 / (1u32 << 22) as f32;
+        let edge_room = (least_b * self.min_height[i]).max(0.0);
+        // Within about two f32 spacings of an edge (where rounding can put
+        // `p` on an adjacent wall's plane): no further, since the inner
+        // diagonal of a quad is an edge too, and the pull moves the origin.
+        let inward = if edge_room < 4.0 * f32::EPSILON * p.abs().max_element() {
+            let [v0, v1, v2] = self.tris[i];
+            let w = (v0 + v1 + v2) / 3.0 - p;
+            (w - ng * ng.dot(w)).normalize_or_zero()
+        } else {
+            Vec3::ZERO
+        };
         SurfaceHit {
             t: h.t,
             p,
@@ -383,6 +413,8 @@ impl Geometry {
             prim: h.prim,
             b1: h.b1,
             b2: h.b2,
+            edge_room,
+            inward,
         }
     }
 }
@@ -557,7 +589,28 @@ impl SurfaceHit {
     /// [`p`]: SurfaceHit::p
     #[inline]
     pub fn spawn_origin(&self, dir: Vec3) -> Vec3 {
-        offset_ray_origin(self.p, self.p_error, self.ng, dir)
+        offset_ray_origin(
+            self.p,
+            self.p_error,
+            self.ng,
+            dir,
+            self.edge_room,
+            self.inward,
+        )
+    }
+}
+
+/// The least of a triangle's three heights, `|e1 x e2| / max |e_i|` in f64,
+/// rounded down to f32 (0 for a degenerate triangle).
+fn least_height(t: [Vec3; 3]) -> f32 {
+    let [a, b, c] = t.map(|v| v.as_dvec3());
+    let twice_area = (b - a).cross(c - a).length();
+    let longest = (b - a).length().max((c - b).length()).max((a - c).length());
+    if longest > 0.0 && twice_area.is_finite() {
+        let h = twice_area / longest * (1.0 - 2f64.powi(-40));
+        (h as f32).min(f32::MAX)
+    } else {
+        0.0
     }
 }
 
@@ -567,6 +620,69 @@ impl SurfaceHit {
 pub fn unit_normal(t: [Vec3; 3]) -> Vec3 {
     let [a, b, c] = t.map(|v| v.as_dvec3());
     (b - a).cross(c - a).normalize_or_zero().as_vec3()
+}
+
+/// The point where `ray` hits triangle `t` (hit `h`, found on that ray), and
+/// a bound on its error across the triangle's plane, per component (scene
+/// units): [`barycentric_point`], or the point along the ray when that is
+/// placed better within the plane.
+///
+/// **Why two.** The f32 barycentrics of the watertight test carry an
+/// absolute error of about `2^-24`, which moves the barycentric point within
+/// the plane by about `2^-24` of the triangle's edges, however close the
+/// ray's origin: on a ground quad 1e6 across under a camera 5 above, 0.06
+/// units, and a point light 1 above read 23% off (hostile round 10; 3% at
+/// 1e5). Along the ray, `o + t d` in f64 with the f32 distance `t` (the f64
+/// plane crossing rounded) is off by about `2^-24 t`, the ray's own scale.
+/// The barycentric point is kept unless `2^-24 (|b1| |e1| + |b2| |e2|)` is
+/// at least 16 times the ray's (most hits: triangles small beside their
+/// distance, or not much larger), and for a
+/// ray within 1e-6 radians of the plane. The ray's
+/// point is projected onto the plane in f64 (`n = e1 x e2`) before its
+/// rounding to f32, so that it lies as close to the plane as the barycentric
+/// one (exactly on an axis-aligned plane: a medium of mean free path 1e-14
+/// behind a face at y = 0 saw the difference); its distance to the plane,
+/// `|n . (p - v0)| / |n|` evaluated within `gamma(6) |n| . |p - v0| / |n|`,
+/// is in the bound, plus half an ulp of each coordinate as for the
+/// barycentric point, so rays leave it as they leave that one.
+#[inline]
+pub fn hit_point(t: [Vec3; 3], h: &Hit, ray: &Ray) -> (Vec3, Vec3) {
+    // The choice, in f32 and without roots: the ray's scale `t` against the
+    // barycentric one in the 2-norm, `sqrt(b1^2 |e1|^2 + b2^2 |e2|^2)` (within
+    // a factor sqrt 2 of the sum), the ray's point only where it is at least
+    // 16 times better (either point is valid; the ray's costs about 60
+    // instructions more, 4% of a path on the peer fog scene if taken at every
+    // hit where it is merely better).
+    let (f1, f2) = (t[1] - t[0], t[2] - t[0]);
+    let bary2 = h.b1 * h.b1 * f1.length_squared() + h.b2 * h.b2 * f2.length_squared();
+    if (256.0 * h.t * h.t).partial_cmp(&bary2) != Some(std::cmp::Ordering::Less) {
+        return barycentric_point(t, h.b1, h.b2);
+    }
+    let [v0, v1, v2] = t.map(|v| v.as_dvec3());
+    let n = (v1 - v0).cross(v2 - v0);
+    let n2 = n.length_squared();
+    let d = ray.d.as_dvec3();
+    let nd = n.dot(d);
+    // The f64 crossing's error grows like 1 / cos (about 1e-16 / cos
+    // relative): a ray within 1e-6 of the plane keeps the barycentric point.
+    if !(n2 > 0.0 && nd * nd > n2 * 1e-12) {
+        return barycentric_point(t, h.b1, h.b2);
+    }
+    // Onto the plane (in f64), so that the point is as close to it as the
+    // barycentric one (a floor at y = 0 gets y = 0 exactly): a medium whose
+    // mean free path is 1e-14 sees the difference.
+    let q = ray.o.as_dvec3() + d * f64::from(h.t);
+    let p = (q - n * (n.dot(q - v0) / n2)).as_vec3();
+    if !p.is_finite() {
+        return barycentric_point(t, h.b1, h.b2);
+    }
+    let len = n2.sqrt();
+    let w = p.as_dvec3() - v0;
+    let gamma6 = 6.0 * f64::EPSILON * 0.5 / (1.0 - 6.0 * f64::EPSILON * 0.5);
+    let across = (n.dot(w).abs() + gamma6 * n.abs().dot(w.abs())) / len;
+    let unit = (n / len).abs();
+    let err = (p.as_dvec3().abs() * 2f64.powi(-24) + unit * across) * (1.0 + 2f64.powi(-20));
+    (p, err.as_vec3())
 }
 
 /// The point with barycentric coordinates `(b1, b2)` of triangle `t`, and a
@@ -641,8 +757,29 @@ fn next_float(x: f32, sign: f32) -> f32 {
 /// `acos(1 / ALONG_MAX)` of the plane (7.2 degrees) the move along `dir` is
 /// capped at `ALONG_MAX k` and the rest of `k` is made along the normal, so
 /// that a grazing ray cannot jump over nearby geometry.
+///
+/// **Not past an edge.** The move along `dir` is also at most `room`, a lower
+/// bound on the distance from `p` to its triangle's edges
+/// ([`SurfaceHit::edge_room`]; infinity for none): near an inside corner a
+/// move along `dir` toward the adjacent wall carried the origin through it,
+/// and light leaked into a closed room along its edges, in a band of about
+/// 16 f32 spacings (0.4% of the sky at 1e4 from the origin, 4% at 1e5;
+/// hostile round 10). Within `room` of an edge the rest of `k` is made along
+/// the normal, which an adjacent wall at 90 degrees or more cannot be crossed
+/// by, and the origin is pulled by `2 k` along `inward` (zero, or the unit
+/// vector in the plane toward the triangle's centroid): a hit point rounded
+/// to f32 next to an inside corner can land on the adjacent wall's plane
+/// (at 1e4 from the origin the spacing is 1e-3), and a ray from there
+/// passed the wall at `t = 0`.
 #[inline]
-pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
+pub fn offset_ray_origin(
+    p: Vec3,
+    p_error: Vec3,
+    ng: Vec3,
+    dir: Vec3,
+    room: f32,
+    inward: Vec3,
+) -> Vec3 {
     let n = if ng.dot(dir) < 0.0 { -ng } else { ng };
     let k = 2.0 * ng.abs().dot(p_error);
     let cos = n.dot(dir);
@@ -650,8 +787,9 @@ pub fn offset_ray_origin(p: Vec3, p_error: Vec3, ng: Vec3, dir: Vec3) -> Vec3 {
         k / cos
     } else {
         k * ALONG_MAX
-    };
-    let moved = p + dir * along + n * (k - along * cos).max(0.0);
+    }
+    .min(room);
+    let moved = p + dir * along + n * (k - along * cos).max(0.0) + inward * (2.0 * k);
     let away = |q: f32, n: f32| off_tiny(if n == 0.0 { q } else { next_float(q, n) }, n);
     Vec3::new(away(moved.x, n.x), away(moved.y, n.y), away(moved.z, n.z))
 }
@@ -707,7 +845,7 @@ mod tests {
         ] {
             let err = p.abs() * 2f32.powi(-24);
             for dir in [ng, -ng] {
-                let q = offset_ray_origin(p, err, ng, dir);
+                let q = offset_ray_origin(p, err, ng, dir, f32::INFINITY, Vec3::ZERO);
                 assert!((q - p).dot(dir) > 0.0, "{p:?} {dir:?}");
                 // A few ulps of the largest coordinate, and at the origin
                 // the floor of origin components.
@@ -732,7 +870,7 @@ mod tests {
             (Vec3::new(0.0, 1e-35, 0.0), Vec3::ZERO),
         ] {
             for dir in [up, -up, Vec3::new(0.6, 0.8, 0.0)] {
-                let q = offset_ray_origin(p, err, up, dir);
+                let q = offset_ray_origin(p, err, up, dir, f32::INFINITY, Vec3::ZERO);
                 assert!(!q.to_array().into_iter().any(tiny), "{p:?} -> {q:?}");
                 let side = if dir.y > 0.0 { 1.0 } else { -1.0 };
                 assert!((q.y - p.y) * side > 0.0, "{p:?} {dir:?} -> {q:?}");

@@ -399,7 +399,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
                 return Rgb::ZERO;
             }
         }
-        let h = scene.geometry.surface_hit(h);
+        let h = scene.geometry.surface_hit(h, &ray);
         medium = scene.medium_after(&h, d, medium, &mut counters.medium_mismatches);
         start = scene.spawn(&h, d, medium);
     }

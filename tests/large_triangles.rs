@@ -1,0 +1,100 @@
+//! Triangles far larger than their distance to the camera (hostile round
+//! 10, 2026-12-24): a "practically infinite" ground quad is a common
+//! modelling habit (the shipped sky scenes have an 800 km ground under a
+//! camera 2 m up). The hit point was placed from the f32 barycentrics, off
+//! within the plane by about 2^-24 of the triangle's edges however close the
+//! camera: a point-lit floor 1e5 across read 3% off, 1e6 across 23%, and
+//! rays passing through a large null quad were shifted as much. Each test
+//! fails at the parent commit.
+
+mod common;
+
+use voltrace::scene::Overrides;
+
+/// An orthographic camera 5 above a diffuse floor (albedo 0.5) at y = 0,
+/// a point light 1 above it; `floor` is the floor's quad (half size), and
+/// `null` an optional null quad of that half size at y = 2 in between. The
+/// image is deterministic (no jitter, a point light, nothing for a bounce
+/// to reach).
+fn scene(floor: f64, null: Option<f64>) -> String {
+    let quad = |h: f64, y: f64| {
+        format!(
+            "shape = {{ type = \"quad\", corner = [{}, {y}, {}], u = [0.0, 0.0, {}], v = [{}, 0.0, 0.0] }}",
+            -h,
+            -h,
+            2.0 * h,
+            2.0 * h
+        )
+    };
+    let mut s = format!(
+        r#"
+[render]
+width = 32
+height = 24
+spp = 1
+jitter = false
+[camera]
+type = "orthographic"
+from = [0.0, 5.0, 0.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+width = 2.0
+[materials.w]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+{}
+material = "w"
+[[lights]]
+type = "point"
+position = [0.3, 1.0, 0.2]
+intensity = 2.0
+"#,
+        quad(floor, 0.0)
+    );
+    if let Some(h) = null {
+        s.push_str(&format!(
+            "[[meshes]]\n{}\nmaterial = \"null\"\n",
+            quad(h, 2.0)
+        ));
+    }
+    s
+}
+
+/// The largest relative difference of two images' red channel.
+fn max_rel_diff(a: &voltrace::film::Image, b: &voltrace::film::Image) -> f64 {
+    a.mean
+        .iter()
+        .zip(&b.mean)
+        .map(|(x, y)| ((x[0] as f64 - y[0] as f64) / y[0] as f64).abs())
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn a_floor_far_larger_than_the_view_is_shaded_as_a_small_one() {
+    let (_, small) = common::render_str(&scene(1.5, None), &Overrides::default());
+    assert!(small.image.mean.iter().all(|p| p[0] > 0.0));
+    for half in [1e3, 1e5, 1e6, 1e7] {
+        let (_, big) = common::render_str(&scene(half, None), &Overrides::default());
+        // The two placements of the hit point differ by f32 roundings of
+        // coordinates of size 5 at most (relative 1e-7 of the shading).
+        let d = max_rel_diff(&big.image, &small.image);
+        assert!(
+            d < 1e-5,
+            "floor of half size {half}: max relative difference {d:.3e}"
+        );
+    }
+}
+
+#[test]
+fn rays_through_a_large_null_quad_are_not_shifted() {
+    let (_, clear) = common::render_str(&scene(1.5, None), &Overrides::default());
+    for half in [1e5, 1e6] {
+        let (_, through) = common::render_str(&scene(1.5, Some(half)), &Overrides::default());
+        let d = max_rel_diff(&through.image, &clear.image);
+        assert!(
+            d < 1e-5,
+            "null quad of half size {half}: max relative difference {d:.3e}"
+        );
+    }
+}
