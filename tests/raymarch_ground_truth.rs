@@ -266,8 +266,9 @@ fn the_estimate_is_honest_against_much_finer_renders() {
 fn the_estimate_shrinks_when_the_step_halves() {
     // Directional light, exact light transmittance: only the camera step
     // errs, and the midpoint rule is second order (at least first order
-    // gives a factor 2 per halving).
-    let base = box_scene(BLOBS, "directional");
+    // gives a factor 2 per halving). No sub-steps (raymarch.max_step_depth),
+    // which would refine the coarser steps more than the finer ones.
+    let base = with_raymarch(&box_scene(BLOBS, "directional"), "max_step_depth = 1e30");
     let est = |step: f64| {
         let ov = Overrides {
             raymarch_step: Some(step),
@@ -564,5 +565,79 @@ fn the_defaults_reach_1e3_on_the_area_lit_shipped_scenes() {
             e.mean_relative
         );
         assert!(e.mean_relative <= 1e-3, "{name}: {e:?}");
+    }
+}
+
+/// A dense channel beside thin ones (hostile round 10, 2026-12-24): at the
+/// default step the midpoint of a step of optical depth 20 sat behind all of
+/// its in-scatter, so the marcher read 7.8e-10 of Seeliger's 0.0094955 in
+/// the channel with `sigma_t` 1000 and its estimate said 0.7%; an emitting
+/// slab of `sigma_a` 1000 read 0.001 of `1 - e^-1000`. Thick steps are now
+/// cut (`raymarch.max_step_depth`): every channel is within 1% of its
+/// analytic value (the rule's error at sub-steps of depth 0.1, in the
+/// combined attenuation toward camera and light, is about 0.2%), and the
+/// error estimate is not below the measured error. Fails at the parent.
+#[test]
+fn optically_thick_steps_are_cut_so_a_dense_channel_keeps_its_light() {
+    let seeliger = shipped("semi-infinite-slab")
+        .replace(
+            "sigma_a = 0.2\nsigma_s = 0.8",
+            "sigma_t = [1000.0, 1.0, 10.0]\nalbedo = [0.9, 0.5, 0.2]",
+        )
+        .replace("irradiance = 1.0", "irradiance = [1.0, 2.0, 3.0]");
+    assert!(seeliger.contains("[1000.0, 1.0, 10.0]") && seeliger.contains("[1.0, 2.0, 3.0]"));
+    let (_, out) = render(&seeliger, &small(8, 8));
+    // E w p(theta) mu_i / (mu_i + mu_o): HG g = 0.5 at cos theta = -0.75,
+    // mu_i = mu_o = cos 30 degrees.
+    let (g, mu) = (0.5f64, -0.75f64);
+    let p = (1.0 - g * g) / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * mu).powf(1.5));
+    let truth = [1.0 * 0.9, 2.0 * 0.5, 3.0 * 0.2].map(|ew| ew * p * 0.5);
+    let est = out.raymarch_error.expect("estimate");
+    let mut worst = 0.0f64;
+    for c in 0..3 {
+        let mean = out.image.mean.iter().map(|x| x[c] as f64).sum::<f64>() / 64.0;
+        let rel = (mean - truth[c]) / truth[c];
+        worst = worst.max(rel.abs());
+        assert!(
+            rel.abs() < 0.01,
+            "channel {c}: {mean} against {} ({rel:+.2e})",
+            truth[c]
+        );
+    }
+    assert!(
+        est.max_relative >= worst,
+        "estimate {} below the error {worst}",
+        est.max_relative
+    );
+    // Emission through a slab of sigma_a [1000, 1, 0.1], one unit deep.
+    let emitter = r#"
+[render]
+width = 4
+height = 4
+max_depth = 0
+[raymarch]
+subpixels = 1
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+width = 1.0
+[media.m]
+type = "homogeneous"
+sigma_a = [1000.0, 1.0, 0.1]
+emission = [1.0, 1.0, 1.0]
+[[meshes]]
+shape = { type = "box", min = [-2.0, -2.0, -0.5], max = [2.0, 2.0, 0.5] }
+material = "null"
+interior = "m"
+"#;
+    let (_, out) = render(emitter, &raymarch());
+    for (c, s) in [1000.0f64, 1.0, 0.1].into_iter().enumerate() {
+        let want = 1.0 - (-s).exp();
+        let got = out.image.mean[5][c] as f64;
+        assert!(
+            ((got - want) / want).abs() < 0.01,
+            "emission channel {c}: {got} against {want}"
+        );
     }
 }

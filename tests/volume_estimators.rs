@@ -198,7 +198,9 @@ fn raymarch_converges_at_the_rules_order() {
         scene(BLOBS, 1)
             .replace("[[lights]]\ntype = \"environment\"\nradiance = 0.2\n", "")
             .replace("[render]", "[render]\njitter = false")
-            .replace("[camera]", "[raymarch]\nsubpixels = 1\nlight_points = 2\nlight_transmittance = \"exact\"\n[camera]")
+            // No sub-steps of thick steps (raymarch.max_step_depth): they
+            // would refine the coarse steps more than the fine ones.
+            .replace("[camera]", "[raymarch]\nsubpixels = 1\nlight_points = 2\nlight_transmittance = \"exact\"\nmax_step_depth = 1e30\n[camera]")
     );
     for (rule, order) in [("left", 1.0f64), ("midpoint", 2.0), ("trapezoid", 2.0)] {
         let render = |step: f64| {

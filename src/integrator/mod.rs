@@ -110,6 +110,10 @@ pub struct RayMarchSettings {
     /// Cut camera rays where transmittance falls below this (may be 0: the
     /// march is bounded by the scene bounds and `max_steps` anyway).
     pub cutoff_transmittance: f32,
+    /// Largest optical depth of one camera-ray step in any channel not yet
+    /// cut off: a thicker step is cut into equal sub-steps (finite, > 0;
+    /// see [`raymarch`], "Optically thick steps").
+    pub max_step_depth: f32,
     /// Most steps one camera ray may take (plus one per medium segment);
     /// scenes whose bounds would need more at `step` are refused at load.
     pub max_steps: u32,

@@ -72,6 +72,22 @@
 //!   dropping less than that fraction of what lies behind.
 //! - Steps are counted in [`Counters::march_steps`].
 //!
+//! ## Optically thick steps
+//!
+//! A step of optical depth `sigma_t h >> 1` puts its one or two quadrature
+//! points behind nearly all of its in-scatter and emission (the midpoint rule
+//! weighs a step of depth 20 by `e^-10`: a dense channel of a chromatic
+//! medium read 1e-9 of Seeliger's exact slab, and its emission 0.1% of `1 -
+//! e^-sigma_a`, hostile round 10), and a coarse companion at twice the step
+//! is as wrong, so the error estimate did not see it. A step whose
+//! extinction at its middle times its length exceeds
+//! [`RayMarchSettings::max_step_depth`] (0.1 by default) in a channel whose
+//! camera transmittance is still above the cut-off is therefore cut into
+//! `ceil(depth / max_step_depth)` equal sub-steps, each integrated by the
+//! rule; they count against the ray's `max_steps` like steps, and the
+//! coarse companion doubles `max_step_depth` with the step. Once a dense
+//! channel is cut off it no longer shortens the steps of the others.
+//!
 //! ## Its own error
 //!
 //! [`super::raymarch_error`] estimates the quadrature error of a ray-marched
@@ -358,41 +374,74 @@ fn march_camera_segment(
     counters.march_steps += n;
     let mut cached: Option<(Rgb, Rgb)> = None;
     let mut cut = false;
-    for i in 0..n {
-        let a = t0 + i as f64 * h;
-        let b = if i + 1 < n {
+    let cutoff = rm.cutoff_transmittance as f64;
+    let max_depth = rm.max_step_depth as f64;
+    'steps: for i in 0..n {
+        let a0 = t0 + i as f64 * h;
+        let b0 = if i + 1 < n {
             t0 + (i + 1) as f64 * h
         } else {
             t_march
         };
-        let hh = b - a;
-        match rm.rule {
-            QuadratureRule::Left => {
-                let (s, st) = source(a, counters);
-                l += transmit(tau) * s.as_dvec3() * hh;
-                tau += st.as_dvec3() * hh;
+        // Sub-steps of an optically thick step (module docs): the depth is
+        // that of the step's middle, in the channels not yet cut off.
+        let (sa_mid, ss_mid) = m.sigma_a_s(seg.point_f64(&scene.geometry, 0.5 * (a0 + b0)));
+        let st_mid = (sa_mid + ss_mid).as_dvec3() * (b0 - a0);
+        let t_now = transmit(tau);
+        let live = |d: f64, t: f64| if t > cutoff && t > 0.0 { d } else { 0.0 };
+        let depth = live(st_mid.x, t_now.x)
+            .max(live(st_mid.y, t_now.y))
+            .max(live(st_mid.z, t_now.z));
+        let k = if depth > max_depth {
+            let wanted = (depth / max_depth).ceil().min(u32::MAX as f64) as u64;
+            let extra = if budget.left == 0 {
+                0
+            } else {
+                budget.take(wanted - 1)
+            };
+            counters.march_steps += extra;
+            extra + 1
+        } else {
+            1
+        };
+        let hk = (b0 - a0) / k as f64;
+        for j in 0..k {
+            let a = a0 + j as f64 * hk;
+            let b = if j + 1 < k {
+                a0 + (j + 1) as f64 * hk
+            } else {
+                b0
+            };
+            let hh = b - a;
+            match rm.rule {
+                QuadratureRule::Left => {
+                    let (s, st) = source(a, counters);
+                    l += transmit(tau) * s.as_dvec3() * hh;
+                    tau += st.as_dvec3() * hh;
+                }
+                QuadratureRule::Midpoint => {
+                    let (s, st) = source(0.5 * (a + b), counters);
+                    let st = st.as_dvec3();
+                    l += transmit(tau + st * (0.5 * hh)) * s.as_dvec3() * hh;
+                    tau += st * hh;
+                }
+                QuadratureRule::Trapezoid => {
+                    let (sa, sta) = match cached {
+                        Some(c) => c,
+                        None => source(a, counters),
+                    };
+                    let (sb, stb) = source(b, counters);
+                    let tau_b = tau + (sta.as_dvec3() + stb.as_dvec3()) * (0.5 * hh);
+                    l += (transmit(tau) * sa.as_dvec3() + transmit(tau_b) * sb.as_dvec3())
+                        * (0.5 * hh);
+                    tau = tau_b;
+                    cached = Some((sb, stb));
+                }
             }
-            QuadratureRule::Midpoint => {
-                let (s, st) = source(0.5 * (a + b), counters);
-                let st = st.as_dvec3();
-                l += transmit(tau + st * (0.5 * hh)) * s.as_dvec3() * hh;
-                tau += st * hh;
+            if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
+                cut = true;
+                break 'steps;
             }
-            QuadratureRule::Trapezoid => {
-                let (sa, sta) = match cached {
-                    Some(c) => c,
-                    None => source(a, counters),
-                };
-                let (sb, stb) = source(b, counters);
-                let tau_b = tau + (sta.as_dvec3() + stb.as_dvec3()) * (0.5 * hh);
-                l += (transmit(tau) * sa.as_dvec3() + transmit(tau_b) * sb.as_dvec3()) * (0.5 * hh);
-                tau = tau_b;
-                cached = Some((sb, stb));
-            }
-        }
-        if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
-            cut = true;
-            break;
         }
     }
     if !t1.is_finite() && !cut {

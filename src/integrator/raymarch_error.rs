@@ -106,6 +106,7 @@ impl QuadratureError {
 pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     RayMarchSettings {
         step: 2.0 * fine.step,
+        max_step_depth: 2.0 * fine.max_step_depth,
         environment_directions: (fine.environment_directions / 4).max(1),
         light_points: (fine.light_points / 2).max(1),
         error_estimate: false,

@@ -379,6 +379,14 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
             "must be in [0, 1)",
         ));
     }
+    let max_step_depth = finite("raymarch.max_step_depth", m.max_step_depth)?;
+    if max_step_depth <= 0.0 {
+        return Err(KeyError::new(
+            "raymarch.max_step_depth",
+            m.max_step_depth,
+            "must be > 0",
+        ));
+    }
     let exposure = finite("render.preview_exposure", r.preview_exposure)?;
     if let Some(t) = r.time_limit
         && !(t.is_finite() && t > 0.0)
@@ -411,6 +419,7 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
                 1,
             )?,
             cutoff_transmittance: cutoff,
+            max_step_depth,
             max_steps: count("raymarch.max_steps", m.max_steps, 1)?,
             error_estimate: m.error_estimate,
             scene_bounds: None,

@@ -158,6 +158,9 @@ pub struct RayMarchDesc {
     /// A camera ray is cut where its transmittance falls below this value
     /// (in [0, 1); 0 never cuts: the march is bounded anyway).
     pub cutoff_transmittance: f64,
+    /// Largest optical depth of one step (in any channel whose
+    /// transmittance is above the cut-off); thicker steps are cut.
+    pub max_step_depth: f64,
     /// Most steps one camera ray may take (>= 1); a step too small for the
     /// scene's bounds is refused at load.
     pub max_steps: i64,
@@ -176,6 +179,7 @@ impl Default for RayMarchDesc {
             light_points: 8,
             environment_directions: 64,
             cutoff_transmittance: 1e-6,
+            max_step_depth: 0.1,
             max_steps: crate::integrator::DEFAULT_MAX_STEPS as i64,
             error_estimate: true,
         }
