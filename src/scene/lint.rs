@@ -22,7 +22,8 @@ const PROBE_RAYS: u32 = 4096;
 pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
     let mut out = Vec::new();
     zero_power_lights(desc, &mut out);
-    let emitting_media = scene.media.iter().any(|m| m.has_emission());
+    let emitting_media = scene.media.iter().any(|m| emitted_source(m) != Rgb::ZERO);
+    silent_emission(scene, &mut out);
     if scene.lights.is_empty() && !emitting_media {
         out.push(KeyError::new(
             "lights",
@@ -96,6 +97,33 @@ fn zero_area_lamps(desc: &SceneDesc, scene: &Scene, out: &mut Vec<KeyError>) {
 }
 
 /// Media that no mesh (`interior`, `exterior`) and not the camera refer to.
+/// The source term `sigma_a L_e` per unit density: a medium emits only in
+/// channels that absorb.
+fn emitted_source(m: &crate::medium::Medium) -> Rgb {
+    let sigma_a = match m {
+        crate::medium::Medium::Homogeneous(h) => h.sigma_a,
+        crate::medium::Medium::Heterogeneous(h) => h.params().sigma_a,
+    };
+    sigma_a * m.emission()
+}
+
+/// A medium given an emission that it cannot emit: the source term is
+/// `sigma_a L_e`, and its `sigma_a` is 0 in every channel of the emission
+/// (hostile round 10: such a medium counted as a light, and a black image
+/// came without a word).
+fn silent_emission(scene: &Scene, out: &mut Vec<KeyError>) {
+    for (m, name) in scene.media.iter().zip(&scene.medium_names) {
+        if m.has_emission() && emitted_source(m) == Rgb::ZERO {
+            out.push(KeyError::new(
+                format!("media.{name}.emission"),
+                "",
+                "emits nothing: the source term is sigma_a x emission, and sigma_a is 0 in \
+                 every channel the emission has",
+            ));
+        }
+    }
+}
+
 fn unused_media(desc: &SceneDesc, out: &mut Vec<KeyError>) {
     let used: BTreeSet<&str> = desc
         .meshes
@@ -234,6 +262,45 @@ mod tests {
         )
         .unwrap()
         .warnings
+    }
+
+    /// Hostile round 10: emission on channels whose sigma_a is 0 emits
+    /// nothing, and counted as a light: a black image came without a word.
+    #[test]
+    fn a_medium_that_cannot_emit_its_emission_is_named() {
+        let scene = |sigma_a: &str| {
+            format!(
+                r#"
+[render]
+width = 4
+height = 4
+[camera]
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+[media.m]
+type = "homogeneous"
+sigma_a = {sigma_a}
+emission = [0.0, 1.0, 0.0]
+[[meshes]]
+shape = {{ type = "box", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }}
+material = "null"
+interior = "m"
+"#
+            )
+        };
+        let w = warnings(&scene("[0.5, 0.0, 0.0]"));
+        assert!(
+            w.iter()
+                .any(|w| w.contains("media.m.emission") && w.contains("emits nothing")),
+            "{w:?}"
+        );
+        assert!(w.iter().any(|w| w.contains("no light")), "{w:?}");
+        let w = warnings(&scene("[0.5, 0.5, 0.0]"));
+        assert!(
+            !w.iter()
+                .any(|w| w.contains("emits nothing") || w.contains("no light")),
+            "{w:?}"
+        );
     }
 
     #[test]

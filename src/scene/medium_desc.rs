@@ -447,13 +447,44 @@ impl Coefs<'_> {
                                 "must be in [300, 1000] nm",
                             ));
                         }
-                        rayleigh_sigma_s(s, l)
+                        let ss = rayleigh_sigma_s(s, l);
+                        if !ss.is_finite() {
+                            return Err(KeyError::new(
+                                k("rayleigh.sigma_s"),
+                                s,
+                                format!(
+                                    "gives sigma_s = {ss:?} at the RGB wavelengths \
+                                     (sigma_s (wavelength_nm / lambda)^4 overflows f32)"
+                                ),
+                            ));
+                        }
+                        ss
                     }
                     (None, None) => Rgb::ZERO,
                 };
                 (sa, ss)
             }
         };
+        // Each is finite, their sum need not be: an infinite sigma_t in one
+        // channel gave wrong numbers in the others (hostile round 10: green
+        // and blue 8.9% low, z -106), as heterogeneous media refuse.
+        let st = sigma_a + sigma_s;
+        if !st.is_finite() {
+            return Err(KeyError::new(
+                k(if self.sigma_a.is_some() {
+                    "sigma_a"
+                } else {
+                    "sigma_s"
+                }),
+                self.sigma_a
+                    .or(*self.sigma_s)
+                    .map_or(String::new(), |v| v.to_string()),
+                format!(
+                    "sigma_a + sigma_s = {st:?}: the extinction sigma_t must be finite in f32 \
+                     (at most 3.4e38 per unit)"
+                ),
+            ));
+        }
         let emission = match self.emission {
             Some(v) => rgb_nonneg(&k("emission"), v)?,
             None => Rgb::ZERO,
