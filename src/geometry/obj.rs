@@ -10,7 +10,8 @@ use crate::error::Error;
 
 /// Loads every object of an OBJ file as one [`Mesh`] each, in file order.
 ///
-/// Polygons are triangulated (fan), each corner gets one index
+/// Polygons are triangulated ([`triangulate`]: a convex one as a fan from
+/// its first corner, a concave one by ear clipping), each corner gets one index
 /// (`single_index`), points and lines are ignored and materials are not read.
 /// Shading normals are kept only when every vertex of an object has one; they
 /// are renormalised. Objects without faces are skipped.
@@ -29,7 +30,7 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
     #[allow(clippy::needless_update)]
     let options = tobj::LoadOptions {
         single_index: true,
-        triangulate: true,
+        triangulate: false,
         ignore_points: true,
         ignore_lines: true,
         ..Default::default()
@@ -65,11 +66,23 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
                 })
                 .collect()
         });
-        let indices = m
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect();
+        let indices = if m.face_arities.is_empty() {
+            m.indices
+                .chunks_exact(3)
+                .map(|t| [t[0], t[1], t[2]])
+                .collect()
+        } else {
+            let mut tris = Vec::with_capacity(m.indices.len());
+            let mut at = 0usize;
+            for &n in &m.face_arities {
+                let face = &m.indices[at..at + n as usize];
+                at += n as usize;
+                if face.len() >= 3 {
+                    triangulate(face, &positions, &mut tris);
+                }
+            }
+            tris
+        };
         let name = if model.name.is_empty() || model.name == "unnamed_object" {
             format!("object{k}")
         } else {
@@ -92,6 +105,90 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
         ));
     }
     Ok(meshes)
+}
+
+/// Appends the triangles of polygon `face` (indices into `positions`) to
+/// `out`. A convex polygon (in the plane of its Newell normal, collinear
+/// corners allowed) is a fan from its first corner, as tobj triangulates
+/// every polygon; a concave one is cut by ear clipping (an ear: a convex
+/// corner whose triangle holds no other corner), since a fan covers area
+/// outside a concave face (hostile round 10: an L-shaped face filled part of
+/// its own notch). A polygon with no ear left (self-intersecting) has the
+/// rest fanned.
+pub fn triangulate(face: &[u32], positions: &[Vec3], out: &mut Vec<[u32; 3]>) {
+    let n = face.len();
+    let fan = |corners: &[usize], out: &mut Vec<[u32; 3]>| {
+        for k in 1..corners.len() - 1 {
+            out.push([face[corners[0]], face[corners[k]], face[corners[k + 1]]]);
+        }
+    };
+    let all: Vec<usize> = (0..n).collect();
+    if n == 3 {
+        fan(&all, out);
+        return;
+    }
+    let p = |i: usize| positions[face[i] as usize].as_dvec3();
+    // Newell's normal: each component is twice the signed area of the
+    // polygon projected along that axis, with the 2D coordinates (y, z),
+    // (z, x), (x, y).
+    let mut normal = glam::DVec3::ZERO;
+    for i in 0..n {
+        let (a, b) = (p(i), p((i + 1) % n));
+        normal += glam::DVec3::new(
+            (a.y - b.y) * (a.z + b.z),
+            (a.z - b.z) * (a.x + b.x),
+            (a.x - b.x) * (a.y + b.y),
+        );
+    }
+    let m = normal.abs();
+    let axis = if m.x >= m.y && m.x >= m.z {
+        0
+    } else if m.y >= m.z {
+        1
+    } else {
+        2
+    };
+    let sign = normal[axis].signum();
+    let flat: Vec<(f64, f64)> = (0..n)
+        .map(|i| {
+            let v = p(i);
+            match axis {
+                0 => (v.y, v.z),
+                1 => (v.z, v.x),
+                _ => (v.x, v.y),
+            }
+        })
+        .collect();
+    let turn = |a: usize, b: usize, c: usize| {
+        let (o, x, y) = (flat[a], flat[b], flat[c]);
+        sign * ((x.0 - o.0) * (y.1 - o.1) - (x.1 - o.1) * (y.0 - o.0))
+    };
+    if normal[axis] == 0.0 || (0..n).all(|i| turn(i, (i + 1) % n, (i + 2) % n) >= 0.0) {
+        fan(&all, out);
+        return;
+    }
+    let inside = |q: usize, a: usize, b: usize, c: usize| {
+        turn(a, b, q) >= 0.0 && turn(b, c, q) >= 0.0 && turn(c, a, q) >= 0.0
+    };
+    let mut left = all;
+    while left.len() > 3 {
+        let k = left.len();
+        let ear = (0..k).find(|&j| {
+            let (a, b, c) = (left[(j + k - 1) % k], left[j], left[(j + 1) % k]);
+            turn(a, b, c) > 0.0
+                && !left.iter().any(|&q| {
+                    q != a && q != b && q != c && flat[q] != flat[b] && inside(q, a, b, c)
+                })
+        });
+        let Some(j) = ear else {
+            fan(&left, out);
+            return;
+        };
+        let (a, b, c) = (left[(j + k - 1) % k], left[j], left[(j + 1) % k]);
+        out.push([face[a], face[b], face[c]]);
+        left.remove(j);
+    }
+    fan(&left, out);
 }
 
 /// The first line of an OBJ file that tobj refuses, for its error message
@@ -237,4 +334,103 @@ pub fn write_obj(path: &Path, mesh: &Mesh) -> Result<(), Error> {
     let mut f = std::fs::File::create(path).map_err(io)?;
     f.write_all(out.as_bytes()).map_err(io)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn area(t: [u32; 3], p: &[Vec3]) -> f32 {
+        let [a, b, c] = t.map(|i| p[i as usize]);
+        0.5 * (b - a).cross(c - a).length()
+    }
+
+    #[test]
+    fn a_convex_polygon_is_a_fan_from_its_first_corner() {
+        let p: Vec<Vec3> = (0..5)
+            .map(|i| {
+                let a = i as f32 * std::f32::consts::TAU / 5.0;
+                Vec3::new(a.cos(), 0.0, -a.sin())
+            })
+            .collect();
+        let mut out = Vec::new();
+        triangulate(&[0, 1, 2, 3, 4], &p, &mut out);
+        assert_eq!(out, vec![[0, 1, 2], [0, 2, 3], [0, 3, 4]]);
+    }
+
+    /// Hostile round 10's L-shaped face (a 1 x 1 notch cut from a 2 x 2
+    /// square): the fan from its first corner covered part of the notch.
+    /// Ear clipping covers the face exactly (area 3, every triangle wound as
+    /// the face, none over the notch); so it does with the corners in the
+    /// other order and starting elsewhere.
+    #[test]
+    fn a_concave_polygon_covers_itself_and_nothing_else() {
+        let xz = [
+            (-1.0, -1.0),
+            (-1.0, 1.0),
+            (1.0, 1.0),
+            (1.0, 0.0),
+            (0.0, 0.0),
+            (0.0, -1.0),
+        ];
+        let p: Vec<Vec3> = xz.iter().map(|&(x, z)| Vec3::new(x, 0.0, z)).collect();
+        for start in 0..6usize {
+            for reversed in [false, true] {
+                let mut face: Vec<u32> = (0..6).map(|i| ((i + start) % 6) as u32).collect();
+                if reversed {
+                    face.reverse();
+                }
+                let mut out = Vec::new();
+                triangulate(&face, &p, &mut out);
+                assert_eq!(out.len(), 4, "{face:?}");
+                let total: f32 = out.iter().map(|&t| area(t, &p)).sum();
+                assert!((total - 3.0).abs() < 1e-5, "{face:?}: area {total}");
+                // The face's winding: twice its signed area seen along y.
+                let wound: f32 = (0..6)
+                    .map(|i| {
+                        let (a, b) = (p[face[i] as usize], p[face[(i + 1) % 6] as usize]);
+                        (a.z - b.z) * (a.x + b.x)
+                    })
+                    .sum();
+                for &t in &out {
+                    let [a, b, c] = t.map(|i| p[i as usize]);
+                    assert!(
+                        (b - a).cross(c - a).y * wound > 0.0,
+                        "{face:?}: {t:?} flipped"
+                    );
+                    let m = (a + b + c) / 3.0;
+                    assert!(!(m.x > 0.0 && m.z < 0.0), "{face:?}: {t:?} over the notch");
+                }
+            }
+        }
+    }
+
+    /// Convex quads and polygons load as before (tobj's own fan), bit for
+    /// bit; the concave face does not.
+    #[test]
+    fn convex_faces_load_as_tobj_triangulates_them() {
+        let text = b"v 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nv 2 0 0\nv 3 0 0\nv 3.5 1 0\nv 2.5 2 0\nv 1.5 1 0\n\
+                     f 1 2 3 4\nf 5 6 7 8 9\nf 1 3 2\n";
+        let ours = parse_obj(text, Path::new("t.obj")).unwrap();
+        #[allow(clippy::needless_update)]
+        let options = tobj::LoadOptions {
+            single_index: true,
+            triangulate: true,
+            ignore_points: true,
+            ignore_lines: true,
+            ..Default::default()
+        };
+        let (models, _) = tobj::load_obj_buf(&mut &text[..], &options, |_| {
+            Err(tobj::LoadError::OpenFileFailed)
+        })
+        .unwrap();
+        let theirs: Vec<[u32; 3]> = models[0]
+            .mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| [t[0], t[1], t[2]])
+            .collect();
+        assert_eq!(ours[0].indices, theirs);
+        assert_eq!(ours[0].positions.len() * 3, models[0].mesh.positions.len());
+    }
 }
