@@ -1020,6 +1020,33 @@ fn cases() -> Vec<Case> {
             &["lights: expected an array"],
         ),
         // [media]
+        // Each finite, the sum infinite (hostile round 10: the other
+        // channels came out 8.9% low).
+        case2(
+            "sigma_a + sigma_s overflows",
+            [
+                Replace("sigma_a = 0.1", "sigma_a = [3e38, 0.1, 0.1]"),
+                Replace("sigma_s = [0.5, 0.6, 0.7]", "sigma_s = [3e38, 0.6, 0.7]"),
+            ],
+            &["media.fog.sigma_a", "sigma_a + sigma_s", "must be finite"],
+        ),
+        case2(
+            "rayleigh sigma_s overflows",
+            [
+                Replace("sigma_a = 0.1\n", ""),
+                Replace(
+                    "sigma_s = [0.5, 0.6, 0.7]",
+                    "rayleigh = { sigma_s = 3e38, wavelength_nm = 1000 }",
+                ),
+            ],
+            &["media.fog.rayleigh.sigma_s", "overflows f32"],
+        ),
+        // Beyond the f32 triangle test's range (hostile round 10: dropped).
+        case(
+            "vertex beyond 1e18",
+            Replace("u = [1, 0, 0]", "u = [1e19, 0, 0]"),
+            &["beyond 1e18", "scale the scene down"],
+        ),
         case(
             "sigma_s negative",
             Replace("sigma_s = [0.5, 0.6, 0.7]", "sigma_s = -1"),
