@@ -7,7 +7,8 @@
 #
 # Extra sbatch options (partition, time, account) go in $SBATCH_ARGS.
 set -euo pipefail
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)
+# Resolved through symlinks: the .sbatch files are beside the real script.
+here=$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")" && pwd -P)
 [ $# -ge 3 ] || { echo "usage: $0 N PARTS OUT.exr [SCENE] [RENDER FLAGS...]" >&2; exit 2; }
 n=$1 parts=$2 out=$3; shift 3
 # shellcheck disable=SC2086

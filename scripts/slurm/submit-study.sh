@@ -12,7 +12,8 @@
 # Prints the four job ids. A reference given as an EXR file or the raymarch
 # integrator is cheap: R = 1 is fine. Extra sbatch options go in $SBATCH_ARGS.
 set -euo pipefail
-here=$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd -P)
+# Resolved through symlinks: the .sbatch files are beside the real script.
+here=$(cd "$(dirname "$(readlink -f "${BASH_SOURCE[0]}")")" && pwd -P)
 [ $# -eq 4 ] || { echo "usage: $0 R N STUDY.toml OUT" >&2; exit 2; }
 r=$1 n=$2 study=$3 out=$4
 submit() { local id; id=$(sbatch --parsable ${SBATCH_ARGS:-} "$@"); echo "${id%%;*}"; }

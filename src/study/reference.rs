@@ -244,9 +244,15 @@ fn ready_any(study: &Study, out: &Path, write: bool) -> Result<Reference> {
              --reference --shard I/N`, then `voltrace study {file} --reference --merge`"
         ),
         Parts::None => format!(
-            "the reference is not ready (no cache/reference.exr and no parts): run the \
-             reference stage first, `voltrace study {file} --reference` (one task) or \
-             `--reference --shard I/N` for every I and then `--reference --merge`"
+            "the reference is not ready (no cache/reference.exr of this study's current \
+             reference description{}, and no parts): run the reference stage first, \
+             `voltrace study {file} --reference` (one task) or `--reference --shard I/N` \
+             for every I and then `--reference --merge`",
+            if cache_file(out).is_file() {
+                ": the one there was made from another scene or reference setting"
+            } else {
+                ""
+            }
         ),
     };
     Err(Error::File {
