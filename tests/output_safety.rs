@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{bytes, exr_attribute, run_err, run_ok, tmp_dir};
+use common::{bytes, exr_attribute, run_err, run_ok, tmp_dir, with};
 use voltrace::output::attributes;
 
 /// A small render reporting its passes as JSON lines: an error must come
@@ -28,12 +28,6 @@ fn err_before_rendering(d: &std::path::Path, args: &[&str]) -> String {
         "{args:?} rendered before failing: {e}"
     );
     e
-}
-
-fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = base.to_vec();
-    v.extend_from_slice(extra);
-    v
 }
 
 #[test]

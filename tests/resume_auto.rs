@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{bytes, run_err, run_ok, tmp_dir, voltrace};
+use common::{bytes, run_err, run_ok, tmp_dir, voltrace, with};
 
 const BASE: [&str; 10] = [
     "render",
@@ -23,12 +23,6 @@ const BASE: [&str; 10] = [
     "--samples-per-pass",
     "1",
 ];
-
-fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = base.to_vec();
-    v.extend_from_slice(extra);
-    v
-}
 
 /// Exit status and stderr.
 fn run(d: &std::path::Path, args: &[&str]) -> (Option<i32>, String) {

@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{bytes, exr_attribute, run_err, run_ok, run_unfinished, tmp_dir};
+use common::{bytes, exr_attribute, run_err, run_ok, run_unfinished, tmp_dir, with};
 use voltrace::output::attributes;
 
 const BASE: [&str; 8] = [
@@ -22,12 +22,6 @@ const BASE: [&str; 8] = [
     "--spp",
     "8",
 ];
-
-fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
-    let mut v = base.to_vec();
-    v.extend_from_slice(extra);
-    v
-}
 
 #[test]
 fn a_checkpoint_path_never_overwrites_what_is_not_a_finished_checkpoint() {

@@ -24,18 +24,23 @@ pub fn load_obj(path: &Path) -> Result<Vec<Mesh>, String> {
     parse_obj(&bytes, path)
 }
 
-/// [`load_obj`] on the bytes of an OBJ file; `path` names it in errors.
-pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
+/// tobj's options: one index per corner, points and lines ignored, and
+/// polygons left to [`triangulate`] (or, in a test, to tobj's own fan).
+fn tobj_options(triangulate: bool) -> tobj::LoadOptions {
     // `..Default::default()` keeps this compiling if tobj features add fields.
     #[allow(clippy::needless_update)]
-    let options = tobj::LoadOptions {
+    tobj::LoadOptions {
         single_index: true,
-        triangulate: false,
+        triangulate,
         ignore_points: true,
         ignore_lines: true,
         ..Default::default()
-    };
-    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
+    }
+}
+
+/// [`load_obj`] on the bytes of an OBJ file; `path` names it in errors.
+pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
+    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &tobj_options(false), |_| {
         Err(tobj::LoadError::OpenFileFailed)
     })
     .map_err(|e| match first_bad_line(bytes) {
@@ -412,15 +417,7 @@ mod tests {
         let text = b"v 0 0 0\nv 1 0 0\nv 1 0 1\nv 0 0 1\nv 2 0 0\nv 3 0 0\nv 3.5 1 0\nv 2.5 2 0\nv 1.5 1 0\n\
                      f 1 2 3 4\nf 5 6 7 8 9\nf 1 3 2\n";
         let ours = parse_obj(text, Path::new("t.obj")).unwrap();
-        #[allow(clippy::needless_update)]
-        let options = tobj::LoadOptions {
-            single_index: true,
-            triangulate: true,
-            ignore_points: true,
-            ignore_lines: true,
-            ..Default::default()
-        };
-        let (models, _) = tobj::load_obj_buf(&mut &text[..], &options, |_| {
+        let (models, _) = tobj::load_obj_buf(&mut &text[..], &tobj_options(true), |_| {
             Err(tobj::LoadError::OpenFileFailed)
         })
         .unwrap();

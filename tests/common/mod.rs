@@ -116,6 +116,13 @@ pub fn run_unfinished(dir: &Path, args: &[&str]) -> String {
     err
 }
 
+/// `base` followed by `extra` (command lines).
+pub fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = base.to_vec();
+    v.extend_from_slice(extra);
+    v
+}
+
 /// The bytes of a file (panics with its name).
 pub fn bytes(path: &Path) -> Vec<u8> {
     std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
