@@ -274,3 +274,90 @@ fn a_time_ladder_is_sharded_with_pilots_measured_once() {
         "{e}"
     );
 }
+
+/// A reference-part task killed after a periodic write of its state
+/// (`I-of-N.partial.npz`, every `VOLTRACE_CHECKPOINT_EVERY` seconds)
+/// continues from it when run again, to the bytes of the part rendered in
+/// one go (hostile round 10: such a task started over from sample 0, so one
+/// longer than its Slurm `--time` never finished). Fails at the parent.
+#[test]
+fn a_killed_reference_part_task_continues_its_state() {
+    use std::time::{Duration, Instant};
+    let f = setup("reference_resume");
+    let d = f.parent().unwrap().to_path_buf();
+    // A reference long enough to be caught mid-render (seconds).
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("spp = 32\n", "spp = 12000\n");
+    assert!(text.contains("spp = 12000"));
+    std::fs::write(&f, text).unwrap();
+    let task = |out: &str| {
+        let mut c = common::voltrace(&d);
+        c.args([
+            "study",
+            "study.toml",
+            "--out",
+            out,
+            "--reference",
+            "--shard",
+            "0/2",
+            "--quiet",
+        ])
+        .args(["--threads", "1"])
+        .env("VOLTRACE_CHECKPOINT_EVERY", "0.05");
+        c
+    };
+    let status = task("whole").status().unwrap();
+    assert!(status.success());
+    let part_in = |out: &str| {
+        let dir = d.join(out).join("cache").join("reference-parts");
+        std::fs::read_dir(&dir)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap()
+            .path()
+    };
+    let whole = part_in("whole").join("0-of-2.npz");
+    let mut child = task("cut").spawn().unwrap();
+    let start = Instant::now();
+    let state = loop {
+        let dir = d.join("cut").join("cache").join("reference-parts");
+        let found = std::fs::read_dir(&dir).ok().and_then(|mut e| {
+            e.next()
+                .map(|k| k.unwrap().path().join("0-of-2.partial.npz"))
+                .filter(|p| p.is_file())
+        });
+        if let Some(p) = found {
+            break p;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the task ended before its state appeared"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "no state within a minute"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let cut = state.with_file_name("0-of-2.npz");
+    assert!(
+        !cut.exists(),
+        "the task finished before the kill: make the reference longer"
+    );
+    let (meta, _) = voltrace::render::part::read_header(&state).unwrap();
+    assert!(
+        !meta.complete && meta.spp_done[0] > 0,
+        "{:?}",
+        meta.spp_done
+    );
+    assert!(task("cut").status().unwrap().success());
+    assert_eq!(std::fs::read(&cut).unwrap(), std::fs::read(&whole).unwrap());
+    assert!(
+        !state.exists(),
+        "the state was left beside the finished part"
+    );
+}

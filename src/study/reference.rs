@@ -305,6 +305,22 @@ fn part_path(dir: &Path, index: u32, count: u32) -> PathBuf {
     dir.join(format!("{index}-of-{count}.npz"))
 }
 
+/// The state of an unfinished reference part, `I-of-N.partial.npz` (not a
+/// part: [`part_name`] does not parse it).
+fn partial_path(dir: &Path, index: u32, count: u32) -> PathBuf {
+    dir.join(format!("{index}-of-{count}.partial.npz"))
+}
+
+/// Seconds between the writes of a reference part's state:
+/// `VOLTRACE_CHECKPOINT_EVERY` if it is a positive number, else 600.
+fn checkpoint_every_s() -> f64 {
+    std::env::var("VOLTRACE_CHECKPOINT_EVERY")
+        .ok()
+        .and_then(|v| v.trim().parse::<f64>().ok())
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .unwrap_or(600.0)
+}
+
 /// Finds the reference's parts; merges the complete set of the smallest
 /// count `N` that has one.
 fn parts(study: &Study, out: &Path) -> Result<Parts> {
@@ -427,14 +443,41 @@ pub(super) fn render_part(
     {
         return Ok(PartDone::Skipped("its part is there already"));
     }
-    let job = Job::new(&scene, Some(samples), Some(crop)).map_err(|m| Error::File {
+    let job = Job::new(&scene, Some(samples.clone()), Some(crop)).map_err(|m| Error::File {
         file: study.file.clone(),
         message: format!("reference: {m}"),
     })?;
-    let mut state = RenderState::new(job, scene.media.len());
+    // The part's state, written every `VOLTRACE_CHECKPOINT_EVERY` seconds
+    // (default 600) and continued by the next run of the same task (hostile
+    // round 10: a reference-part task stopped by its time limit started over
+    // from sample 0, so one longer than its `--time` never finished).
+    let state_path = partial_path(&dir, index, count);
+    let resumed = match part::read_header(&state_path) {
+        Ok((meta, _))
+            if meta.samples == [samples.start, samples.end]
+                && meta.crop == [crop.x0, crop.y0, crop.x1, crop.y1]
+                && identity.differences(&meta.identity, "", "").is_none() =>
+        {
+            Some(part::read(&state_path)?.state)
+        }
+        _ => None,
+    };
+    let mut state = match resumed {
+        Some(state) => {
+            let (done, _) = state.spp_done();
+            bar.message(format!(
+                "reference part {index}/{count}, continuing {} ({done} of {} spp)",
+                state_path.display(),
+                samples.end - samples.start
+            ));
+            state
+        }
+        None => {
+            bar.message(format!("reference part {index}/{count}"));
+            RenderState::new(job, scene.media.len())
+        }
+    };
     bar.add(state.job.total_samples());
-    bar.message(format!("reference part {index}/{count}"));
-    render::pass::run(&scene, &mut state, &mut Controls::default(), bar)?;
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let info = Info {
         kind: Kind::Part,
@@ -445,7 +488,26 @@ pub(super) fn render_part(
         preview_exposure: scene.settings.preview_exposure,
         setup_time_s: scene.setup_time_s,
     };
+    {
+        let mut write_state = |s: &RenderState| {
+            if let Err(e) = part::write(&state_path, s, &info) {
+                eprintln!(
+                    "warning: the reference part's state was not written ({e}); rendering on"
+                );
+            }
+            Ok(())
+        };
+        let mut controls = Controls {
+            checkpoint_every_s: Some(checkpoint_every_s()),
+            checkpoint: Some(&mut write_state),
+            ..Controls::default()
+        };
+        render::pass::run(&scene, &mut state, &mut controls, bar)?;
+    }
     part::write(&path, &state, &info)?;
+    if state_path.is_file() {
+        let _ = std::fs::remove_file(&state_path);
+    }
     let times = serde_json::json!({
         "render_time_s": state.render_time_s,
         "setup_time_s": scene.setup_time_s,
