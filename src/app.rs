@@ -486,7 +486,12 @@ fn auto_resume(
         }
         let whole = |s: [u32; 2], spp: u32| s == [0, spp];
         let crop = [job.crop.x0, job.crop.y0, job.crop.x1, job.crop.y1];
-        let same_range = meta.samples == [job.samples.start, job.samples.end]
+        // The same samples of the same spp; only a whole-range render may
+        // change its spp (`--resume` extends it or refuses). Round 11: a
+        // 256-spp part was taken for `--spp 512 --samples 0..256` and
+        // extended to 0..512, and a finished one called "nothing to do".
+        let same_range = (meta.samples == [job.samples.start, job.samples.end]
+            && meta.spp == job.spp)
             || (whole(meta.samples, meta.spp)
                 && whole([job.samples.start, job.samples.end], job.spp));
         if !same_range || meta.crop != crop || (meta.width, meta.height) != (job.width, job.height)

@@ -641,3 +641,38 @@ interior = "m"
         );
     }
 }
+
+/// A layer absorbing one channel at 1e7 per unit over Seeliger's slab
+/// (hostile round 11): its steps asked for 2e6 sub-steps each, took the
+/// camera ray's whole `max_steps` budget and left the slab below black in
+/// every channel ([0, 0, 0], the estimate "0"). Sub-steps are now chosen one
+/// at a time and stop once the dense channel is cut off: green and blue read
+/// Seeliger's value within 1%.
+#[test]
+fn a_channel_dense_enough_to_take_the_step_budget_darkens_nothing_else() {
+    let text = shipped("semi-infinite-slab").replace(
+        "sigma_a = 0.2\nsigma_s = 0.8",
+        "sigma_a = [0.2, 200.0, 0.2]\nsigma_s = [0.8, 800.0, 0.8]",
+    ) + r#"
+[media.layer]
+type = "homogeneous"
+sigma_a = [1e7, 0.0, 0.0]
+sigma_s = 0.0
+[[meshes]]
+shape = { type = "box", min = [-500.0, 0.1, -500.0], max = [500.0, 0.12, 500.0] }
+material = "null"
+interior = "layer"
+"#;
+    assert!(text.contains("[0.2, 200.0, 0.2]"));
+    let (_, out) = render(&text, &small(4, 4));
+    let (g, mu) = (0.5f64, -0.75f64);
+    let p = (1.0 - g * g) / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * mu).powf(1.5));
+    let truth = 0.8 * p * 0.5;
+    for c in 1..3 {
+        let mean = out.image.mean.iter().map(|x| x[c] as f64).sum::<f64>() / 16.0;
+        assert!(
+            ((mean - truth) / truth).abs() < 0.01,
+            "channel {c}: {mean} against {truth}"
+        );
+    }
+}

@@ -130,6 +130,17 @@ fn another_render_at_the_output_is_never_replaced() {
         );
         assert_eq!(bytes(&d.join("p.npz")), before, "{extra:?}");
     }
+    // The same sample indices of a render of another spp (round 11: taken
+    // as "nothing to do", or extended past its range).
+    let other_spp: Vec<&str> = BASE
+        .iter()
+        .map(|&a| if a == "8" { "16" } else { a })
+        .chain(["--samples", "0..4", "--out", "p.npz", "--resume", "auto"])
+        .collect();
+    assert!(other_spp.windows(2).any(|w| w == ["--spp", "16"]));
+    let e = run_err(&d, &other_spp);
+    assert!(e.contains("8-spp render") && e.contains("at 16 spp"), "{e}");
+    assert_eq!(bytes(&d.join("p.npz")), before);
     std::fs::write(d.join("q.npz"), b"not a part").unwrap();
     let e = run_err(
         &d,

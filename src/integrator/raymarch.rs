@@ -83,10 +83,14 @@
 //! extinction at its middle times its length exceeds
 //! [`RayMarchSettings::max_step_depth`] (0.1 by default) in a channel whose
 //! camera transmittance is still above the cut-off is therefore cut into
-//! `ceil(depth / max_step_depth)` equal sub-steps, each integrated by the
-//! rule; they count against the ray's `max_steps` like steps, and the
-//! coarse companion doubles `max_step_depth` with the step. Once a dense
-//! channel is cut off it no longer shortens the steps of the others.
+//! sub-steps, each integrated by the rule, chosen one at a time: the rest of
+//! the step into `ceil(depth / max_step_depth)` equal parts by the depth of
+//! the channels still live, so once a dense channel is cut off the rest of
+//! the step is one sub-step (a channel of 1e7 per unit asked for 2e6
+//! sub-steps per step, took the ray's whole budget and left every later
+//! segment black; hostile round 11). Sub-steps count against the ray's
+//! `max_steps` like steps; with the budget spent a step is not cut further.
+//! The coarse companion doubles `max_step_depth` with the step.
 //!
 //! ## Its own error
 //!
@@ -383,35 +387,34 @@ fn march_camera_segment(
         } else {
             t_march
         };
-        // Sub-steps of an optically thick step (module docs): the depth is
-        // that of the step's middle, in the channels not yet cut off.
+        // Sub-steps of an optically thick step (module docs), chosen one at
+        // a time: the rest of the step is cut by its depth (the extinction
+        // of the step's middle) in the channels not yet cut off, so a dense
+        // channel stops shortening the sub-steps once it is cut off (round
+        // 11: a channel of 1e7 cut every step into 2e6 sub-steps, took the
+        // ray's whole budget and left the later segments black). Each
+        // sub-step past the first takes one from the ray's budget; with none
+        // left the rest of the step is one sub-step.
         let (sa_mid, ss_mid) = m.sigma_a_s(seg.point_f64(&scene.geometry, 0.5 * (a0 + b0)));
-        let st_mid = (sa_mid + ss_mid).as_dvec3() * (b0 - a0);
-        let t_now = transmit(tau);
+        let st_unit = (sa_mid + ss_mid).as_dvec3();
         let live = |d: f64, t: f64| if t > cutoff && t > 0.0 { d } else { 0.0 };
-        let depth = live(st_mid.x, t_now.x)
-            .max(live(st_mid.y, t_now.y))
-            .max(live(st_mid.z, t_now.z));
-        let k = if depth > max_depth {
-            let wanted = (depth / max_depth).ceil().min(u32::MAX as f64) as u64;
-            let extra = if budget.left == 0 {
-                0
-            } else {
-                budget.take(wanted - 1)
-            };
-            counters.march_steps += extra;
-            extra + 1
-        } else {
-            1
-        };
-        let hk = (b0 - a0) / k as f64;
-        for j in 0..k {
-            let a = a0 + j as f64 * hk;
-            let b = if j + 1 < k {
-                a0 + (j + 1) as f64 * hk
-            } else {
-                b0
-            };
+        let mut a = a0;
+        while a < b0 {
+            let rest = b0 - a;
+            let t_now = transmit(tau);
+            let depth = live(st_unit.x * rest, t_now.x)
+                .max(live(st_unit.y * rest, t_now.y))
+                .max(live(st_unit.z * rest, t_now.z));
+            let mut b = b0;
+            if depth > max_depth && budget.left > 0 {
+                let k = (depth / max_depth).ceil();
+                let end = a + rest / k;
+                if end > a && end < b0 {
+                    b = end;
+                    budget.left -= 1;
+                    counters.march_steps += 1;
+                }
+            }
             let hh = b - a;
             match rm.rule {
                 QuadratureRule::Left => {
@@ -442,6 +445,7 @@ fn march_camera_segment(
                 cut = true;
                 break 'steps;
             }
+            a = b;
         }
     }
     if !t1.is_finite() && !cut {
