@@ -97,12 +97,14 @@ fn zero_area_lamps(desc: &SceneDesc, scene: &Scene, out: &mut Vec<KeyError>) {
 }
 
 /// Media that no mesh (`interior`, `exterior`) and not the camera refer to.
-/// The source term `sigma_a L_e` per unit density: a medium emits only in
-/// channels that absorb.
+/// The largest source term `sigma_a L_e`: a medium emits only in channels
+/// that absorb, and a heterogeneous one only where its density (times
+/// `density_scale`) is positive (round 11: `density_scale = 0` was not
+/// warned about).
 fn emitted_source(m: &crate::medium::Medium) -> Rgb {
     let sigma_a = match m {
         crate::medium::Medium::Homogeneous(h) => h.sigma_a,
-        crate::medium::Medium::Heterogeneous(h) => h.params().sigma_a,
+        crate::medium::Medium::Heterogeneous(h) => h.k_a() * h.majorant().global_max(),
     };
     sigma_a * m.emission()
 }
@@ -117,8 +119,8 @@ fn silent_emission(scene: &Scene, out: &mut Vec<KeyError>) {
             out.push(KeyError::new(
                 format!("media.{name}.emission"),
                 "",
-                "emits nothing: the source term is sigma_a x emission, and sigma_a is 0 in \
-                 every channel the emission has",
+                "emits nothing: the source term is sigma_a x density x emission, and it is 0 \
+                 in every channel the emission has (sigma_a 0 there, or no density)",
             ));
         }
     }
@@ -301,6 +303,15 @@ interior = "m"
                 .any(|w| w.contains("emits nothing") || w.contains("no light")),
             "{w:?}"
         );
+        // A heterogeneous medium with no density.
+        let empty = scene("[0.5, 0.5, 0.0]").replace(
+            "type = \"homogeneous\"",
+            "type = \"heterogeneous\"\ndensity = { type = \"constant\", value = 1.0 }\n\
+             density_scale = 0.0\nbounds = { min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }",
+        );
+        assert!(empty.contains("density_scale = 0.0"));
+        let w = warnings(&empty);
+        assert!(w.iter().any(|w| w.contains("emits nothing")), "{w:?}");
     }
 
     #[test]
