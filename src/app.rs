@@ -728,6 +728,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     } else {
         (checkpoint.clone(), &checkpoint_info)
     };
+    // The checkpoint written at the end (a part's own state has none: the
+    // part is written).
+    let final_checkpoint = checkpoint.clone().filter(|_| !part_state);
 
     let progress: Box<dyn Progress> = match (opts.quiet, opts.progress) {
         (true, _) | (_, ProgressMode::None) => Box::new(NoProgress),
@@ -821,7 +824,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             };
             // The final checkpoint's failure does not cost the image: it is
             // reported once the image is written.
-            if let Some(c) = checkpoint.as_ref().filter(|_| !part_state)
+            if let Some(c) = &final_checkpoint
                 && let Err(e) = part::write(c, &state, &checkpoint_info)
             {
                 checkpoint_error = Some(e);
@@ -869,7 +872,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     }
     if !opts.quiet {
         eprintln!("{}", render::summary(&scene, &out));
-        if let Some(c) = checkpoint.as_ref().filter(|_| !part_state)
+        if let Some(c) = &final_checkpoint
             && checkpoint_error.is_none()
         {
             eprintln!("checkpoint {}", c.display());
@@ -900,7 +903,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             }
             Ok(RenderStatus::Interrupted(sig))
         }
-        (Finish::TimeLimit, _) if part_state => {
+        (Finish::TimeLimit, _) if plan_for_partials.kind == OutputKind::Part => {
             let (done, _) = state.as_ref().map_or((0, 0), |s| s.spp_done());
             eprintln!(
                 "unfinished: {} holds {done} of its {} samples per pixel (the time limit): \

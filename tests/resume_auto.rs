@@ -57,6 +57,24 @@ fn the_same_command_continues_a_part_until_it_is_finished_and_then_does_nothing(
         "{:?}",
         meta.spp_done
     );
+    // So does a part with a checkpoint of its own.
+    let (code, e) = run(
+        &d,
+        &with(
+            &BASE,
+            &[
+                "--shard",
+                "0/2",
+                "--out",
+                "q.npz",
+                "--checkpoint",
+                "qc.npz",
+                "--time-limit",
+                "1e-9",
+            ],
+        ),
+    );
+    assert_eq!(code, Some(75), "{e}");
     // The same command again continues it (before: started from sample 0,
     // or was refused) and finishes it bit for bit.
     let e = run_ok(&d, &task);
