@@ -267,7 +267,7 @@ struct LeaveTally {
 }
 
 /// Rays leaving points of every face (found by a ray from outside), spawned
-/// with `SurfaceHit::spawn_origin`, at every whole angle 0..89 degrees from
+/// with `Geometry::spawn_origin`, at every whole angle 0..89 degrees from
 /// the normal on both sides: outward they must hit nothing (the box is
 /// convex), inward they must hit another face.
 fn rays_leaving_faces(
@@ -298,7 +298,7 @@ fn rays_leaving_faces(
                     for outward in [true, false] {
                         let n = if outward { f.n } else { -f.n };
                         let dir = direction(n, f.t1, f.t2, theta as f64, phi).as_vec3();
-                        let o = h.spawn_origin(dir);
+                        let o = g.spawn_origin(&h, dir);
                         t.rays += 1;
                         let off = (o - h.p).as_dvec3();
                         let ulp = f32::EPSILON as f64 * coord as f64;

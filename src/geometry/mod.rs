@@ -17,10 +17,11 @@
 //!   surface finds it (`tests/near_surface_rays.rs`);
 //! - hit points are computed in f64 and carry a bound on their rounding
 //!   error ([`SurfaceHit::p_error`], about half an f32 ulp);
-//! - rays leaving a surface start at [`SurfaceHit::spawn_origin`], the hit
+//! - rays leaving a surface start at [`Geometry::spawn_origin`], the hit
 //!   point moved off the surface by more than that bound (along the ray, so
 //!   the ray stays on the line through the hit point), so the surface is
-//!   behind them; rays into a medium also carry the surface point
+//!   behind them, and near an inside corner checked against the wall across
+//!   the edge ([`Creases`]); rays into a medium also carry the surface point
 //!   ([`Geometry::spawn_in`], [`SurfaceStart`]), so their medium segments
 //!   are measured from the surface itself;
 //! - shadow rays toward a point on an area light stop at
@@ -28,6 +29,7 @@
 //!   would find the light's plane, instead of at a shortened distance.
 
 pub mod accel;
+mod creases;
 pub mod mesh;
 pub mod obj;
 pub mod shapes;
@@ -38,6 +40,7 @@ use std::ops::Range;
 use glam::Vec3;
 
 pub use accel::{Accel, Crossing, Crossings, FLAT_MAX, Hit, Layout, plane_crossing};
+pub use creases::Creases;
 pub use mesh::{Mesh, SignedVolume};
 pub use obj::{load_obj, parse_obj, write_obj};
 pub use transform::Transform;
@@ -58,7 +61,7 @@ pub struct SurfaceHit {
     /// Bound on the error of each component of `p` across the triangle's
     /// plane, scene units: a point of the plane lies in `p +- p_error`.
     /// About half an f32 ulp of each coordinate. Rays leaving the surface
-    /// start at [`SurfaceHit::spawn_origin`], which is moved off the plane
+    /// start at [`Geometry::spawn_origin`], which is moved off the plane
     /// by more than this.
     pub p_error: Vec3,
     /// Geometric normal, unit, as wound: `normalize((v1 - v0) x (v2 - v0))`.
@@ -84,6 +87,12 @@ pub struct SurfaceHit {
     /// vector in the triangle's plane from `p` toward its centroid, along
     /// which [`SurfaceHit::spawn_origin`] pulls a new origin inside.
     pub inward: Vec3,
+    /// For a ray leaving to the front (the side `ng` points to) and to the
+    /// back: whether `p` may be close enough to an edge where another wall
+    /// rises on that side that the new ray's origin could land on that
+    /// wall's plane or beyond it; [`Geometry::spawn_origin`] then checks the
+    /// origin against the walls across the edges ([`Creases::keep_inside`]).
+    pub near_crease: [bool; 2],
 }
 
 /// All meshes of a scene, flattened into one triangle list (the triangles of
@@ -102,6 +111,8 @@ pub struct Geometry {
     min_height: Vec<f32>,
     /// Vertex normals per triangle, for meshes that have them.
     vertex_normals: Vec<Option<[Vec3; 3]>>,
+    /// Edge neighbours, for origins near inside corners.
+    creases: Creases,
     /// Mesh index per triangle.
     mesh_of: Vec<u32>,
     /// First triangle of each mesh, plus the total at the end.
@@ -195,11 +206,13 @@ impl Geometry {
         }
         mesh_start.push(tris.len() as u32);
         let accel = Accel::new(&tris);
+        let creases = Creases::new(&tris);
         Ok(Self {
             tris,
             ng,
             min_height,
             vertex_normals,
+            creases,
             mesh_of,
             mesh_start,
             names: meshes.iter().map(|m| m.name.clone()).collect(),
@@ -403,6 +416,17 @@ impl Geometry {
         } else {
             Vec3::ZERO
         };
+        // A new origin is within `reach` (L1) of the exact surface point
+        // (`offset_ray_origin`: at most 8 k along the ray, k along the
+        // normal, 2 k of pull, one f32 step per coordinate, plus `p`'s own
+        // error), and a neighbour's plane is at least `edge_room` times the
+        // sharpest crease from the exact point: twice that clears it.
+        let k = 2.0 * ng.abs().dot(p_error);
+        let reach = 20.0 * k + 3.0 * f32::EPSILON * p.abs().max_element() + p_error.element_sum();
+        let near_crease = self
+            .creases
+            .sharpness(h.prim)
+            .map(|s| edge_room * s < 2.0 * reach);
         SurfaceHit {
             t: h.t,
             p,
@@ -415,12 +439,27 @@ impl Geometry {
             b2: h.b2,
             edge_room,
             inward,
+            near_crease,
+        }
+    }
+
+    /// The origin of a new ray leaving hit `h` (of this geometry) in
+    /// direction `dir`: [`SurfaceHit::spawn_origin`], checked near an edge
+    /// against the walls across it ([`SurfaceHit::near_crease`],
+    /// [`Creases::keep_inside`]). Trace the new ray with `t_min = 0`.
+    #[inline]
+    pub fn spawn_origin(&self, h: &SurfaceHit, dir: Vec3) -> Vec3 {
+        let o = h.spawn_origin(dir);
+        if h.near_crease[usize::from(h.ng.dot(dir) < 0.0)] {
+            self.creases.keep_inside(&self.tris, h.prim, dir, o)
+        } else {
+            o
         }
     }
 }
 
 /// Where a ray leaving a surface into a medium starts: its origin `o`
-/// ([`SurfaceHit::spawn_origin`], a few ulps off the surface) and the
+/// ([`Geometry::spawn_origin`], a few ulps off the surface) and the
 /// [`SurfaceStart`] it leaves from, from which its medium segments are
 /// measured (`integrator::segment::MediumSegment`). Origins not on a surface
 /// (a camera, a collision in a medium) have none ([`RayStart::from`] a point).
@@ -520,12 +559,12 @@ impl SurfaceStart {
 
 impl Geometry {
     /// Where a ray leaving hit `h` along unit `dir` starts: at
-    /// [`SurfaceHit::spawn_origin`], and for a ray into a medium
+    /// [`Geometry::spawn_origin`], and for a ray into a medium
     /// (`in_medium`) with the [`SurfaceStart`] its medium segments are
     /// measured from (a ray in vacuum has no use for it).
     #[inline]
     pub fn spawn_in(&self, h: &SurfaceHit, dir: Vec3, in_medium: bool) -> RayStart {
-        let o = h.spawn_origin(dir);
+        let o = self.spawn_origin(h, dir);
         let surface = in_medium.then(|| {
             let n = if h.ng.dot(dir) < 0.0 { -h.ng } else { h.ng };
             SurfaceStart {
@@ -582,9 +621,10 @@ impl Geometry {
 impl SurfaceHit {
     /// The origin of a new ray leaving this hit in direction `dir`: [`p`]
     /// moved off the surface to the side of `dir` by more than its error
-    /// bound (see [`offset_ray_origin`]). Trace the new ray with `t_min = 0`.
-    /// A ray into a medium also carries the surface point
-    /// ([`Geometry::spawn_in`]).
+    /// bound (see [`offset_ray_origin`]), without the check against the
+    /// walls at inside corners that [`Geometry::spawn_origin`] adds (use
+    /// that one to trace). A ray into a medium also carries the surface
+    /// point ([`Geometry::spawn_in`]).
     ///
     /// [`p`]: SurfaceHit::p
     #[inline]
@@ -708,7 +748,7 @@ pub fn barycentric_point(t: [Vec3; 3], b1: f32, b2: f32) -> (Vec3, Vec3) {
 /// larger float for `sign > 0`, the next smaller for `sign < 0`. Finite `x`
 /// only (the hit points it is used on are finite).
 #[inline]
-fn next_float(x: f32, sign: f32) -> f32 {
+pub(crate) fn next_float(x: f32, sign: f32) -> f32 {
     if x == 0.0 {
         // The smallest subnormal of the right sign.
         return f32::from_bits(1).copysign(sign);
@@ -770,7 +810,11 @@ fn next_float(x: f32, sign: f32) -> f32 {
 /// vector in the plane toward the triangle's centroid): a hit point rounded
 /// to f32 next to an inside corner can land on the adjacent wall's plane
 /// (at 1e4 from the origin the spacing is 1e-3), and a ray from there
-/// passed the wall at `t = 0`.
+/// passed the wall at `t = 0`. That is not enough at acute corners (the
+/// normal move heads toward the other wall) nor on walls not aligned with
+/// the axes (each coordinate's rounding can cross it): there
+/// [`Geometry::spawn_origin`] checks the result against the walls across
+/// the nearby edges ([`Creases::keep_inside`]).
 #[inline]
 pub fn offset_ray_origin(
     p: Vec3,

@@ -518,6 +518,7 @@ impl ShadowSegments for MonteCarloSegments<'_> {
 /// on its own (here `Tr`, there the continuation's free flights), which keeps
 /// `w_light + w_scatter = 1` for every direction.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn direct_light(
     scene: &Scene,
     p: Vec3,

@@ -355,7 +355,7 @@ fn leave<const SURFACE_STARTS: bool>(
         let start = scene.spawn(h, d, medium);
         (Ray::new(start.o, d), start.surface)
     } else {
-        (Ray::new(h.spawn_origin(d), d), None)
+        (Ray::new(scene.geometry.spawn_origin(h, d), d), None)
     }
 }
 
