@@ -23,7 +23,13 @@
 //! their corners is covered as a welded mesh is. An edge used by more than
 //! two triangles (non-manifold) has no neighbour here, nor does a surface
 //! that only touches another without sharing vertices (a box standing on a
-//! floor), nor a wall that meets the triangle at a vertex only.
+//! floor), nor a wall that meets the triangle at a vertex only (other than
+//! across a coplanar neighbour's far edges). A version that took every
+//! triangle around each vertex as a wall (to cover polygon caps fanned from
+//! one corner) was tried and dropped: the planes of nearly coplanar
+//! neighbours that meet at a vertex only, folded by the rounding of their
+//! corners, cross the triangle's within the wall, and moving origins out of
+//! them moved some by units (a rotated L room at 1e5 read 0.26 of the sky).
 
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
@@ -260,11 +266,14 @@ impl Creases {
         let mut margin = 1.0;
         for _ in 0..4 {
             let mut q = o64;
+            // Only the walls `q` is not inside of are moved away from (one
+            // it is inside of already, by less than the margin, is left: a
+            // shallow one, such as the other half of a quad folded by the
+            // rounding of its corners, would otherwise move it far).
             for &(n, at, away, rate) in walls.iter().flatten() {
-                let want = margin * spacing * n.abs().element_sum();
-                let s = n.dot(q - at);
-                if s < want {
-                    q += away * ((want - s) / rate);
+                if !inside(q, n, at) {
+                    let want = margin * spacing * n.abs().element_sum();
+                    q += away * ((want - n.dot(q - at)) / rate);
                 }
             }
             let mut r = q.as_vec3();
