@@ -217,24 +217,25 @@ pub fn write_error_image(path: &Path, test: &Image, reference: &Image, eps: f64)
 /// bias^2 estimate must not subtract it; it is zeroed, with a note (hostile
 /// round 6: z = -3.7, "not independent", for two independent images that
 /// differ; +3.5 without the layer).
-fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<Image> {
+fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<(Image, bool)> {
     let (mut img, attrs) = output::read_exr(path)?;
-    if output::is_ray_marched(&attrs) {
+    let exact = output::is_ray_marched(&attrs);
+    if exact {
         img.variance.fill([0.0; 3]);
         notes.push(format!(
             "note: the {what} image is ray-marched (deterministic): its variance layer, the \
              spread of its sub-pixel values, is not noise and is left out"
         ));
     }
-    Ok(img)
+    Ok((img, exact))
 }
 
 /// `voltrace compare`: prints the metrics of `test` against `reference` and
 /// writes the error image if asked.
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     let mut notes = Vec::new();
-    let t = read_for_metrics(test, "test", &mut notes)?;
-    let r = read_for_metrics(reference, "reference", &mut notes)?;
+    let (t, t_exact) = read_for_metrics(test, "test", &mut notes)?;
+    let (r, _) = read_for_metrics(reference, "reference", &mut notes)?;
     // Metrics over a NaN or infinite pixel are NaN: name the pixel instead.
     for (path, img) in [(test, &t), (reference, &r)] {
         if let Some(i) = img
@@ -272,7 +273,7 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
             });
         }
     }
-    let m = metrics::metrics(&t, &r, COMPARE_EPSILON).map_err(|message| Error::File {
+    let m = metrics::metrics(&t, &r, COMPARE_EPSILON, t_exact).map_err(|message| Error::File {
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
     })?;
@@ -321,7 +322,7 @@ mod tests {
             let p = dir.join(format!("cmp-{integrator}.exr"));
             output::write_exr(&p, &img, &meta).unwrap();
             let mut notes = Vec::new();
-            let read = read_for_metrics(&p, "reference", &mut notes).unwrap();
+            let (read, _) = read_for_metrics(&p, "reference", &mut notes).unwrap();
             assert_eq!(read.variance[1][0] > 0.0, kept, "{integrator}");
             assert_eq!(notes.is_empty(), kept, "{notes:?}");
         }
@@ -360,7 +361,7 @@ mod tests {
         for k in 0..10 {
             test.mean[k * 97][1] += 6.0 * 2f32.sqrt() * sd;
         }
-        let m = metrics::metrics(&test, &reference, COMPARE_EPSILON).unwrap();
+        let m = metrics::metrics(&test, &reference, COMPARE_EPSILON, false).unwrap();
         assert!(m.bias_z().abs() < 3.0, "the whole-image z {}", m.bias_z());
         let local = pixel_z_scan(&test, &reference);
         assert!(local.beyond >= 5, "{local:?}");
@@ -388,7 +389,7 @@ mod tests {
         output::write_exr(&small, &Image::new(2, 2), &meta).unwrap();
         let e = compare(&pa, &small, None).unwrap_err().to_string();
         assert!(e.contains("4x4") && e.contains("2x2"), "{e}");
-        let m = metrics::metrics(&a, &b, COMPARE_EPSILON).unwrap();
+        let m = metrics::metrics(&a, &b, COMPARE_EPSILON, false).unwrap();
         let text = format_metrics(&m, &a, &b, COMPARE_EPSILON);
         assert!(
             text.contains("MSE") && text.contains("neither image has a variance layer"),
@@ -404,7 +405,7 @@ mod tests {
             (&with_var, &with_var, "uses both variance layers"),
         ] {
             let text = format_metrics(
-                &metrics::metrics(x, r, COMPARE_EPSILON).unwrap(),
+                &metrics::metrics(x, r, COMPARE_EPSILON, false).unwrap(),
                 x,
                 r,
                 0.01,

@@ -54,6 +54,39 @@ pub struct Metrics {
     pub bias2: f64,
     /// Standard error of `bias2`.
     pub bias2_se: f64,
+    /// The part of `mean_error_se` that is the reference's own noise
+    /// (`sqrt(sum_i mean_c v_r) / N` over the `N` pixels: an upper bound, the
+    /// channels' covariance taken at its largest). It is common to every
+    /// render compared with this reference, so it does not average down
+    /// over repeats ([`pooled_se`]); 0 for a noise-free reference.
+    pub ref_mean_error_se: f64,
+    /// The reference's common part of `bias2_se`: `sqrt(sum_i 2 (mean_c
+    /// v_r)^2) / N` (the variance of `b^2 - v_r` for a Gaussian reference
+    /// error `b` of variance `v_r` is `2 v_r^2`; channels as above).
+    pub ref_bias2_se: f64,
+}
+
+/// The standard error of the mean of `k` estimates whose standard errors
+/// are `se` and which share a common part of standard error `common` (the
+/// reference they were all measured against): the independent parts average
+/// down, the common one does not, `sqrt((sum se^2 - k common^2) / k^2 +
+/// common^2)` (hostile round 12: pooling repeats as if independent made an
+/// unbiased configuration's mean-error z spread 2.16 instead of 1 against a
+/// 16-spp reference with 8 repeats, and 15% of such studies read "biased").
+/// Identical estimates (`identical`: a deterministic configuration's
+/// repeats) are one estimate: the mean of `se`.
+pub fn pooled_se(se: &[f64], common: f64, identical: bool) -> f64 {
+    let k = se.len() as f64;
+    if identical {
+        return se.iter().sum::<f64>() / k;
+    }
+    let common2 = if common.is_finite() {
+        common * common
+    } else {
+        0.0
+    };
+    let indep = (se.iter().map(|s| s * s).sum::<f64>() - k * common2).max(0.0);
+    (indep / (k * k) + common2).sqrt()
 }
 
 impl Metrics {
@@ -126,8 +159,18 @@ fn mean_se(xs: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// The metrics of `test` against `reference` (see the module docs); `eps` is
-/// the relative-MSE offset. Errors if the sizes differ.
-pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, String> {
+/// the relative-MSE offset. `test_exact`: the test image is deterministic (a
+/// ray-marched one): its variance layer, if any, is the spread of its
+/// sub-pixel grid, not noise, so `v_x = 0` in every pixel, one-sample pixels
+/// included (hostile round 12: four sub-pixels' spread, subtracted as noise,
+/// gave `bias2 = -0.0234` against an MSE of 1.6e-8). Errors if the sizes
+/// differ.
+pub fn metrics(
+    test: &Image,
+    reference: &Image,
+    eps: f64,
+    test_exact: bool,
+) -> Result<Metrics, String> {
     same_size(test, reference)?;
     let n = (test.len() * 3) as f64;
     let (mut se2, mut rel, mut abs, mut sum, mut max) = (0.0, 0.0, 0.0, 0.0, 0.0f64);
@@ -145,21 +188,27 @@ pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, Str
     // One term per pixel (channels averaged: they share random numbers, so
     // they are not independent); pixels with exactly one sample have no
     // variance estimate and are left out.
-    let terms = (0..test.len()).filter(|&i| test.samples[i] != 1).map(|i| {
-        let (x, r, vx, vr) = (
-            test.mean[i],
-            reference.mean[i],
-            test.variance[i],
-            reference.variance[i],
-        );
-        (0..3)
-            .map(|c| {
-                let e = x[c] as f64 - r[c] as f64;
-                e * e - vx[c] as f64 - vr[c] as f64
-            })
-            .sum::<f64>()
-            / 3.0
-    });
+    let terms = (0..test.len())
+        .filter(|&i| test_exact || test.samples[i] != 1)
+        .map(|i| {
+            let (x, r, vx, vr) = (
+                test.mean[i],
+                reference.mean[i],
+                if test_exact {
+                    [0.0; 3]
+                } else {
+                    test.variance[i]
+                },
+                reference.variance[i],
+            );
+            (0..3)
+                .map(|c| {
+                    let e = x[c] as f64 - r[c] as f64;
+                    e * e - vx[c] as f64 - vr[c] as f64
+                })
+                .sum::<f64>()
+                / 3.0
+        });
     let (bias2, bias2_se) = mean_se(terms);
     let (_, mean_error_se) = mean_se(
         test.mean
@@ -168,6 +217,20 @@ pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, Str
             .map(|(x, r)| (0..3).map(|c| x[c] as f64 - r[c] as f64).sum::<f64>() / 3.0),
     );
     let mse = se2 / n;
+    let pixels = test.len() as f64;
+    let vr_mean = |i: usize| {
+        reference.variance[i]
+            .iter()
+            .map(|&v| f64::from(v).max(0.0))
+            .sum::<f64>()
+            / 3.0
+    };
+    let ref_mean_error_se = (0..test.len()).map(vr_mean).sum::<f64>().sqrt() / pixels;
+    let ref_bias2_se = (0..test.len())
+        .map(|i| 2.0 * vr_mean(i).powi(2))
+        .sum::<f64>()
+        .sqrt()
+        / pixels;
     Ok(Metrics {
         mse,
         rmse: mse.sqrt(),
@@ -178,6 +241,8 @@ pub fn metrics(test: &Image, reference: &Image, eps: f64) -> Result<Metrics, Str
         max_abs_error: max,
         bias2,
         bias2_se,
+        ref_mean_error_se,
+        ref_bias2_se,
     })
 }
 
@@ -382,11 +447,108 @@ mod tests {
         im
     }
 
+    /// Normal deviates (Box-Muller) from a fixed seed.
+    fn normals(seed: u64) -> impl FnMut() -> f64 {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        move || {
+            let (u, v): (f64, f64) = (rng.random(), rng.random());
+            (-2.0 * (1.0 - u).ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        }
+    }
+
+    /// The pooled mean-error z of `repeats` unbiased renders against one
+    /// shared noisy reference (per-pixel variance of the mean `v` in both),
+    /// over `trials` independent studies: its spread, which is 1 for an
+    /// honest standard error. `common` chooses whether the reference's part
+    /// is counted once ([`pooled_se`]) or, as before hostile round 12, as if
+    /// the repeats' errors were independent.
+    fn pooled_z_spread(trials: usize, repeats: usize, common: bool) -> f64 {
+        let (w, h, v) = (8u32, 8u32, 0.01f64);
+        let mut z = Vec::new();
+        let mut normal = normals(12);
+        for _ in 0..trials {
+            let noisy = |normal: &mut dyn FnMut() -> f64| {
+                let mut im = image(w, h, |_| [0.0; 3]);
+                for p in im.mean.iter_mut() {
+                    let e = (normal() * v.sqrt()) as f32;
+                    *p = [1.0 + e; 3];
+                }
+                im.variance = vec![[v as f32; 3]; (w * h) as usize];
+                im.samples = vec![16; (w * h) as usize];
+                im
+            };
+            let reference = noisy(&mut normal);
+            let ms: Vec<Metrics> = (0..repeats)
+                .map(|_| metrics(&noisy(&mut normal), &reference, 0.01, false).unwrap())
+                .collect();
+            let mean = ms.iter().map(|m| m.mean_error).sum::<f64>() / repeats as f64;
+            let se: Vec<f64> = ms.iter().map(|m| m.mean_error_se).collect();
+            let c = if common { ms[0].ref_mean_error_se } else { 0.0 };
+            z.push(mean / pooled_se(&se, c, false));
+        }
+        let m = z.iter().sum::<f64>() / z.len() as f64;
+        (z.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (z.len() - 1) as f64).sqrt()
+    }
+
+    /// Hostile round 12 (F1): repeats measured against one reference share
+    /// its noise; pooled as independent, an unbiased configuration's z had a
+    /// spread of 2.16 (8 repeats, reference as noisy as a render) and 15% of
+    /// studies read "biased". Counted once, the spread is 1: within 4 of its
+    /// standard errors, `1 / sqrt(2 (n - 1))` over `n` trials. The harness
+    /// rejects the old pooling (its spread about `sqrt((1/8 + 1) / (2/8))`
+    /// = 2.1).
+    #[test]
+    fn pooled_standard_errors_count_the_shared_reference_once() {
+        let trials = 400;
+        let tol = 4.0 / (2.0 * (trials as f64 - 1.0)).sqrt();
+        let honest = pooled_z_spread(trials, 8, true);
+        assert!(
+            (honest - 1.0).abs() <= tol,
+            "spread {honest} (tolerance {tol})"
+        );
+        let old = pooled_z_spread(trials, 8, false);
+        assert!(
+            old - 1.0 > tol,
+            "the independent pooling is not rejected: spread {old}"
+        );
+    }
+
+    /// Hostile round 12 (F9): a deterministic (ray-marched) image's
+    /// variance layer is its sub-pixel spread, not noise; with `test_exact`
+    /// it is not subtracted, and an exact test image against a noisy
+    /// reference reads no bias (without: `bias2` about minus the spread).
+    #[test]
+    fn an_exact_test_image_has_no_noise_to_subtract() {
+        let (w, h) = (16u32, 16u32);
+        let mut normal = normals(5);
+        let mut reference = image(w, h, |_| [0.0; 3]);
+        for p in reference.mean.iter_mut() {
+            *p = [1.0 + (normal() * 0.01) as f32; 3];
+        }
+        reference.variance = vec![[1e-4; 3]; (w * h) as usize];
+        reference.samples = vec![64; (w * h) as usize];
+        let mut exact = image(w, h, |_| [1.0; 3]);
+        exact.variance = vec![[0.02; 3]; (w * h) as usize];
+        exact.samples = vec![1; (w * h) as usize];
+        let m = metrics(&exact, &reference, 0.01, true).unwrap();
+        assert!(m.bias_z().abs() < 4.0, "{m:?}");
+        assert!(m.ref_mean_error_se > 0.0 && m.ref_bias2_se > 0.0);
+        // Taken as noise (and with its one-sample pixels left out, nothing
+        // is left to test).
+        assert!(
+            metrics(&exact, &reference, 0.01, false)
+                .unwrap()
+                .bias2
+                .is_nan()
+        );
+    }
+
     #[test]
     fn known_errors_of_a_constant_offset() {
         let r = image(4, 2, |_| [1.0, 2.0, 3.0]);
         let x = image(4, 2, |_| [1.5, 2.5, 3.5]);
-        let m = metrics(&x, &r, 0.0).unwrap();
+        let m = metrics(&x, &r, 0.0, false).unwrap();
         assert!((m.mse - 0.25).abs() < 1e-12);
         assert!((m.rmse - 0.5).abs() < 1e-12);
         assert!((m.mae - 0.5).abs() < 1e-12);
@@ -398,7 +560,7 @@ mod tests {
         assert!((m.bias2 - 0.25).abs() < 1e-12);
         assert_eq!(m.bias2_se, 0.0);
         assert_eq!(m.bias_z(), f64::INFINITY);
-        let same = metrics(&r, &r, 0.01).unwrap();
+        let same = metrics(&r, &r, 0.01, false).unwrap();
         assert_eq!((same.mse, same.rel_mse, same.bias_z()), (0.0, 0.0, 0.0));
     }
 
@@ -422,7 +584,7 @@ mod tests {
                 x.mean[i] = [0.5 + b + e; 3];
                 x.variance[i] = [sd * sd; 3];
             }
-            let m = metrics(&x, &reference, 0.01).unwrap();
+            let m = metrics(&x, &reference, 0.01, false).unwrap();
             assert!(m.bias_z() < 3.0, "b {b}: bias2 z {}", m.bias_z());
             assert_eq!(
                 m.mean_error_z().abs() > 4.0,
@@ -443,7 +605,7 @@ mod tests {
             let mut x = image(w, 1, |i| [0.5 + 0.01 * ((i % 3) as f32 - 0.7); 3]);
             x.variance.fill([1e-4; 3]);
             x.samples.fill(64);
-            let m = metrics(&x, &reference, 0.01).unwrap();
+            let m = metrics(&x, &reference, 0.01, false).unwrap();
             assert_eq!(!m.mean_error_z().is_nan(), judged, "{w} pixels");
             assert_eq!(!m.bias_z().is_nan(), judged, "{w} pixels");
         }
@@ -454,11 +616,11 @@ mod tests {
         // Errors +1 and -1 alternate: MSE 1, mean error 0, relMSE 1/(0 + eps).
         let r = image(2, 1, |_| [0.0; 3]);
         let x = image(2, 1, |i| [if i == 0 { 1.0 } else { -1.0 }; 3]);
-        let m = metrics(&x, &r, 0.5).unwrap();
+        let m = metrics(&x, &r, 0.5, false).unwrap();
         assert_eq!((m.mse, m.mean_error, m.rel_mse), (1.0, 0.0, 2.0));
         let map = relative_error_map(&x, &r, 0.5).unwrap();
         assert_eq!(map, vec![2f64.sqrt(); 2]);
-        assert!(metrics(&Image::new(2, 2), &r, 0.1).is_err());
+        assert!(metrics(&Image::new(2, 2), &r, 0.1, false).is_err());
     }
 
     #[test]
@@ -471,7 +633,7 @@ mod tests {
         };
         let mut x = image(3, 3, |_| [1.2; 3]);
         x.variance = vec![[0.03; 3]; 9];
-        let m = metrics(&x, &r, 0.01).unwrap();
+        let m = metrics(&x, &r, 0.01, false).unwrap();
         assert!(m.bias2.abs() < 1e-7, "{}", m.bias2);
         assert_eq!(
             variance_map(&[&x, &r]),

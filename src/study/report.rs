@@ -62,6 +62,37 @@ fn opt(v: Option<f64>) -> String {
     v.map_or("-".into(), sig3)
 }
 
+/// A warning if the reference's own noise, `mean(v_r)` (from the rows'
+/// `ref_mean_error_se`: `mean(v_r) = se^2 N` over `N` pixels), is a quarter
+/// or more of some measured MSE: such MSEs are largely the reference's, and
+/// the ratios between configurations shrink toward 1, or invert (hostile
+/// round 12: a 16-spp reference was 67-93% of every 64-spp render's MSE and
+/// ranked transmittance sampling 1.26x ahead of equiangular sampling, which
+/// a 2048-spp reference showed 2.55x more efficient).
+fn reference_noise_warning(rows: &[Row]) -> Option<String> {
+    let r = rows.first()?;
+    let vr = r.ref_mean_error_se.powi(2) * f64::from(r.width) * f64::from(r.height);
+    if !(vr > 0.0) {
+        return None;
+    }
+    let worst = rows
+        .iter()
+        .filter(|x| x.mse > 0.0)
+        .map(|x| (vr / x.mse, x))
+        .max_by(|a, b| a.0.total_cmp(&b.0))?;
+    (worst.0 >= 0.25).then(|| {
+        format!(
+            "the reference's own noise (mean variance {}) is {:.0}% of the MSE of `{}` at budget {}: \
+             MSEs this close to it are mostly the reference's, and efficiency ratios are compressed \
+             or inverted; render the reference with more samples",
+            sig3(vr),
+            100.0 * worst.0.min(9.99),
+            worst.1.config,
+            budget_text(worst.1.budget)
+        )
+    })
+}
+
 /// The Markdown text of the report.
 pub fn markdown(input: &ReportInput) -> String {
     let study = input.study;
@@ -111,6 +142,9 @@ pub fn markdown(input: &ReportInput) -> String {
         input.reference_description,
         sig3(input.reference_time_s)
     );
+    if let Some(w) = reference_noise_warning(rows) {
+        let _ = writeln!(s, "| **warning** | {w} |");
+    }
     let ladder_text: Vec<String> = ladder.iter().map(|v| budget_text(*v)).collect();
     let _ = writeln!(
         s,
@@ -336,9 +370,13 @@ pub fn markdown(input: &ReportInput) -> String {
          layers: zero in expectation for an unbiased estimator at any spp; its standard error \
          comes from the spread over pixels. Across repeats, `results.csv` also gives the \
          per-pixel bias `xbar - r` averaged over the image (`point_mean_bias`), the squared bias \
-         `mean((xbar - r)^2 - s^2 / R)` and the across-repeat variance `mean(s^2)`.\n\
-         - The reference's own error enters every configuration's error alike; a configuration \
-         cannot be measured below it."
+         `mean((xbar - r)^2 - s^2 / R - v_r)` and the across-repeat variance `mean(s^2)`. \
+         Pooled over repeats, the standard errors count the reference's own noise once (every \
+         repeat is measured against the same reference); a ray-marched configuration's \
+         variance layer (its sub-pixel spread) is not noise and is left out.\n\
+         - The reference's own error enters every configuration's MSE: a configuration cannot \
+         be measured below it, and where it is a large part of the MSE the ratios between \
+         configurations shrink toward 1 (render the reference with more samples)."
     );
     s
 }
@@ -422,5 +460,24 @@ mod tests {
         assert_eq!(sig3(f64::NAN), "-");
         assert_eq!(sig3(f64::INFINITY), "inf");
         assert_eq!(sig3(0.0), "0");
+    }
+
+    /// Hostile round 12 (F2): a reference whose own noise is most of the
+    /// measured MSE is warned about; a quiet one is not.
+    #[test]
+    fn a_reference_noisier_than_the_renders_is_warned_about() {
+        use crate::study::results::tests::row;
+        let mut rows = vec![row("a", 0, 0, 16, 0.06), row("b", 0, 0, 16, 0.044)];
+        let pixels = f64::from(rows[0].width * rows[0].height);
+        for r in &mut rows {
+            // mean(v_r) = 0.0405
+            r.ref_mean_error_se = (0.0405 / pixels).sqrt();
+        }
+        let w = reference_noise_warning(&rows).expect("a warning");
+        assert!(w.contains("92%") && w.contains("`b`"), "{w}");
+        for r in &mut rows {
+            r.ref_mean_error_se = (0.0405e-3 / pixels).sqrt();
+        }
+        assert_eq!(reference_noise_warning(&rows), None);
     }
 }

@@ -111,6 +111,13 @@ pub struct Row {
     /// Standard error of `mean_error` (from the spread over pixels).
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub mean_error_se: f64,
+    /// The reference's own part of `mean_error_se`, common to every render
+    /// (`Metrics::ref_mean_error_se`; `NaN` in rows written before it).
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub ref_mean_error_se: f64,
+    /// The reference's own part of `bias2_se` (`Metrics::ref_bias2_se`).
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub ref_bias2_se: f64,
     /// Efficiency `1 / (mse * wall_s)`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub efficiency: f64,
@@ -240,6 +247,8 @@ pub struct Point {
     pub lookups_per_path: f64,
     /// Across-repeat variance, if computed.
     pub variance_repeats: Option<f64>,
+    /// Whether the reference has noise of its own (a variance layer).
+    pub reference_noise: bool,
 }
 
 impl Point {
@@ -251,11 +260,15 @@ impl Point {
     pub fn efficiency(&self) -> f64 {
         1.0 / (self.mse * self.wall_s)
     }
-    /// Bias z-score. A deterministic configuration (renders without a
-    /// variance estimate and identical over repeats) has its whole error as
-    /// bias: infinite z if the error is not zero.
+    /// Bias z-score. A deterministic configuration (identical over repeats)
+    /// measured against a noise-free reference has its whole error as bias:
+    /// infinite z if the error is not zero. Against a Monte Carlo reference
+    /// its `bias2` (with `v_x = 0`) is tested like any other: the
+    /// reference's noise is not its bias (hostile round 12: a fine-step
+    /// marcher read z = inf, "biased", against a 256-spp reference whose
+    /// noise was its whole error).
     pub fn bias_z(&self) -> f64 {
-        if self.bias2.0.is_nan() && self.variance_repeats == Some(0.0) {
+        if self.variance_repeats == Some(0.0) && (!self.reference_noise || self.bias2.0.is_nan()) {
             return if self.mse > 0.0 { f64::INFINITY } else { 0.0 };
         }
         metrics::z_of(self.bias2.0, self.bias2.1)
@@ -287,8 +300,18 @@ pub fn points(rows: &[Row], config: &str, repeats: u32) -> Vec<Point> {
             }
             let f = |g: &dyn Fn(&Row) -> f64| mean(&rs.iter().map(|r| g(r)).collect::<Vec<_>>());
             let rmse: Vec<f64> = rs.iter().map(|r| r.rmse).collect();
-            let k = rs.len() as f64;
-            let se = rs.iter().map(|r| r.bias2_se.powi(2)).sum::<f64>().sqrt() / k;
+            // The repeats share the reference: its noise does not average
+            // down (`metrics::pooled_se`); a deterministic configuration's
+            // repeats are one render.
+            let identical = rs[0].point_variance_repeats == Some(0.0);
+            let pooled = |se: &dyn Fn(&Row) -> f64, common: f64| {
+                metrics::pooled_se(
+                    &rs.iter().map(|r| se(r)).collect::<Vec<_>>(),
+                    common,
+                    identical,
+                )
+            };
+            let se = pooled(&|r| r.bias2_se, rs[0].ref_bias2_se);
             Some(Point {
                 point: p,
                 budget: rs[0].budget,
@@ -305,12 +328,9 @@ pub fn points(rows: &[Row], config: &str, repeats: u32) -> Vec<Point> {
                 bias2: (f(&|r| r.bias2), se),
                 mean_error: (
                     f(&|r| r.mean_error),
-                    rs.iter()
-                        .map(|r| r.mean_error_se.powi(2))
-                        .sum::<f64>()
-                        .sqrt()
-                        / k,
+                    pooled(&|r| r.mean_error_se, rs[0].ref_mean_error_se),
                 ),
+                reference_noise: rs[0].ref_mean_error_se > 0.0 || rs[0].ref_bias2_se > 0.0,
                 lookups_per_path: f(&|r| r.density_lookups as f64 / r.paths.max(1) as f64),
                 variance_repeats: rs[0].point_variance_repeats,
             })
@@ -499,6 +519,8 @@ pub(crate) mod tests {
             bias2: 0.0,
             bias2_se: 1e-3,
             mean_error_se: 1e-3,
+            ref_mean_error_se: 0.0,
+            ref_bias2_se: 0.0,
             efficiency: 1.0 / (mse * spp as f64 * 0.01),
             point_mse: None,
             point_rmse: None,
@@ -523,6 +545,36 @@ pub(crate) mod tests {
             cfg_biased: None,
             key: "k".into(),
         }
+    }
+
+    /// Hostile round 12 (F10): a deterministic configuration (identical
+    /// repeats) against a Monte Carlo reference is tested like any other,
+    /// its error being the reference's noise (it read z = inf, "biased");
+    /// against a noise-free reference any error is bias.
+    #[test]
+    fn a_deterministic_configuration_is_judged_against_the_reference_noise() {
+        let p = Point {
+            point: 0,
+            budget: 1.0,
+            spp: 1.0,
+            wall_s: 1.0,
+            cpu_s: 1.0,
+            mse: 2.3e-6,
+            rel_mse: 1e-4,
+            mae: 1e-3,
+            rmse_range: (1.5e-3, 1.5e-3),
+            bias2: (2.5e-7, 3.0e-7),
+            mean_error: (1e-5, 1e-4),
+            lookups_per_path: 0.0,
+            variance_repeats: Some(0.0),
+            reference_noise: true,
+        };
+        assert!((p.bias_z() - 2.5 / 3.0).abs() < 1e-9, "{}", p.bias_z());
+        let exact_reference = Point {
+            reference_noise: false,
+            ..p.clone()
+        };
+        assert_eq!(exact_reference.bias_z(), f64::INFINITY);
     }
 
     #[test]

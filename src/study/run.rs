@@ -278,12 +278,15 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                 scene.settings.seed = seed;
                 bar.message(format!("{} {}={budget} repeat {r}", c.name, kind.name()));
                 let m = render_measured(&scene, &bar);
-                let met = metrics::metrics(&m.image, &reference.image, eps).map_err(|message| {
-                    Error::File {
+                // A ray-marched render is deterministic: its variance layer
+                // is its sub-pixel spread, not noise.
+                let exact = est.integrator.as_deref() == Some("raymarch");
+                let met = metrics::metrics(&m.image, &reference.image, eps, exact).map_err(
+                    |message| Error::File {
                         file: study.file.clone(),
                         message: format!("{key_path}: {message}"),
-                    }
-                })?;
+                    },
+                )?;
                 let [
                     paths,
                     rays,
@@ -330,6 +333,8 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     bias2: met.bias2,
                     bias2_se: met.bias2_se,
                     mean_error_se: met.mean_error_se,
+                    ref_mean_error_se: met.ref_mean_error_se,
+                    ref_bias2_se: met.ref_bias2_se,
                     efficiency: 1.0 / (met.mse * m.wall_s),
                     point_mse: None,
                     point_rmse: None,
