@@ -515,8 +515,28 @@ impl StudyDesc {
                     return Err(KeyError::new("reference.step", step, "must be > 0"));
                 }
             }
-            ReferenceDesc::Render { spp, .. } => {
+            ReferenceDesc::Render { spp, seed, .. } => {
                 use crate::scene::limits;
+                // A render with the reference's seed shares its random
+                // numbers: measured against itself, it reads MSE 0 and
+                // efficiency inf (hostile round 12).
+                let (_, ladder) = self.budget.ladder();
+                let points = ladder.len().max(1) as u64;
+                let first = self.budget.seed;
+                let count = points.saturating_mul(u64::from(self.budget.repeats));
+                if seed.wrapping_sub(first) < count {
+                    return Err(KeyError::new(
+                        "reference.seed",
+                        seed,
+                        format!(
+                            "is the seed of a budget render (budget.seed {first} .. {}: seed = \
+                             budget.seed + point x repeats + repeat); a render with the \
+                             reference's seed repeats its random numbers and is measured against \
+                             itself. Choose a seed outside that range",
+                            first.wrapping_add(count - 1)
+                        ),
+                    ));
+                }
                 if *spp == 1 {
                     return Err(KeyError::new(
                         "reference.spp",
@@ -719,6 +739,12 @@ transmittance = "ratio"
         let e = parse(&one).unwrap_err();
         assert!(e.starts_with("reference.spp = 1: must be >= 2"), "{e}");
         assert!(parse(&one.replace("spp = 1", "spp = 2")).is_ok());
+        // The reference's seed among the budget renders' (budget seed 1,
+        // 2 points x 3 repeats: 1..=6): it would be measured against itself.
+        let same = one.replace("spp = 1", "spp = 2\nseed = 4");
+        let e = parse(&same).unwrap_err();
+        assert!(e.starts_with("reference.seed = 4: is the seed of a budget render"), "{e}");
+        assert!(parse(&one.replace("spp = 1", "spp = 2\nseed = 7")).is_ok());
     }
 
     #[test]
