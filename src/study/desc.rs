@@ -743,7 +743,10 @@ transmittance = "ratio"
         // 2 points x 3 repeats: 1..=6): it would be measured against itself.
         let same = one.replace("spp = 1", "spp = 2\nseed = 4");
         let e = parse(&same).unwrap_err();
-        assert!(e.starts_with("reference.seed = 4: is the seed of a budget render"), "{e}");
+        assert!(
+            e.starts_with("reference.seed = 4: is the seed of a budget render"),
+            "{e}"
+        );
         assert!(parse(&one.replace("spp = 1", "spp = 2\nseed = 7")).is_ok());
     }
 
