@@ -72,7 +72,7 @@ fn opt(v: Option<f64>) -> String {
 fn reference_noise_warning(rows: &[Row]) -> Option<String> {
     let r = rows.first()?;
     let vr = r.ref_mean_error_se.powi(2) * f64::from(r.width) * f64::from(r.height);
-    if !(vr > 0.0) {
+    if vr.is_nan() || vr <= 0.0 {
         return None;
     }
     let worst = rows
