@@ -12,11 +12,34 @@ use std::path::Path;
 /// Relative-MSE offset used by `compare` (as the study default).
 pub const COMPARE_EPSILON: f64 = 1e-2;
 
-/// The printed report of [`Metrics`] between `test` and `reference`.
-pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) -> String {
+/// The printed report of [`Metrics`] between `test` and `reference`;
+/// `test_exact`: the test image is deterministic (ray-marched).
+///
+/// A Monte Carlo test image without a variance layer (a plain RGB file, as
+/// other renderers write) has noise the bias^2 estimate cannot subtract: its
+/// z is not given (hostile round 12: an unbiased 64-spp image, its layer
+/// removed, read z = 9.45), nor a sample count it does not have.
+pub fn format_metrics(
+    m: &Metrics,
+    test: &Image,
+    reference: &Image,
+    eps: f64,
+    test_exact: bool,
+) -> String {
     let spp = test.samples.iter().map(|&s| s as f64).sum::<f64>() / test.len().max(1) as f64;
+    let spp_text = if test.samples.iter().all(|&s| s == 0) {
+        "sample count unknown: the test image has no sample layer".to_string()
+    } else {
+        format!("{spp:.1} finite samples per pixel in the test image")
+    };
+    let untestable = !test_exact && !has_variance(test) && m.mse > 0.0;
+    let bias_z_text = if untestable {
+        "not tested".to_string()
+    } else {
+        z_text(m.bias_z())
+    };
     format!(
-        "pixels          {} x {} ({:.1} finite samples per pixel in the test image)\n\
+        "pixels          {} x {} ({spp_text})\n\
          MSE             {:.6e}\n\
          RMSE            {:.6e}\n\
          relative MSE    {:.6e}   (mean of e^2 / (r^2 + {eps}))\n\
@@ -26,7 +49,6 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
          bias^2 estimate {:.6e} +- {:.2e}   (z {}; {}){}",
         test.width,
         test.height,
-        spp,
         m.mse,
         m.rmse,
         m.rel_mse,
@@ -36,10 +58,14 @@ pub fn format_metrics(m: &Metrics, test: &Image, reference: &Image, eps: f64) ->
         m.max_abs_error,
         m.bias2,
         m.bias2_se,
-        z_text(m.bias_z()),
+        bias_z_text,
         match (has_variance(test), has_variance(reference)) {
             (true, true) => "uses both variance layers",
             (true, false) => "uses the test image's variance layer: the reference has none",
+            _ if untestable => {
+                "the test image has no variance layer: its noise cannot be told from bias \
+                 (a Monte Carlo image needs its variance layer for this test)"
+            }
             (false, true) => "uses the reference's variance layer: the test image has none",
             (false, false) => "neither image has a variance layer",
         },
@@ -277,7 +303,7 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
     })?;
-    println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON));
+    println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON, t_exact));
     // The scan is judged by the samples behind the variance layers it uses
     // (a ray-marched test image has 4 "samples" and no layer; round 9).
     let spp = [&t, &r]
@@ -390,9 +416,20 @@ mod tests {
         let e = compare(&pa, &small, None).unwrap_err().to_string();
         assert!(e.contains("4x4") && e.contains("2x2"), "{e}");
         let m = metrics::metrics(&a, &b, COMPARE_EPSILON, false).unwrap();
-        let text = format_metrics(&m, &a, &b, COMPARE_EPSILON);
+        // As a ray-marched (exact) test image: tested, with no layer.
+        let text = format_metrics(&m, &a, &b, COMPARE_EPSILON, true);
         assert!(
             text.contains("MSE") && text.contains("neither image has a variance layer"),
+            "{text}"
+        );
+        // As a Monte Carlo image without its layer, off the reference (round
+        // 12): not tested.
+        let mut off = a.clone();
+        off.mean[0][0] += 0.5;
+        let m_off = metrics::metrics(&off, &b, COMPARE_EPSILON, false).unwrap();
+        let text = format_metrics(&m_off, &off, &b, COMPARE_EPSILON, false);
+        assert!(
+            text.contains("z not tested") && text.contains("cannot be told from bias"),
             "{text}"
         );
         // The label names the image whose layer is used (a ray-marched test
@@ -409,6 +446,7 @@ mod tests {
                 x,
                 r,
                 0.01,
+                false,
             );
             assert!(text.contains(label), "{text}");
         }
