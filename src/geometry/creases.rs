@@ -187,9 +187,6 @@ impl Creases {
         self.sharpness[prim as usize]
     }
 
-    /// The bytes per triangle this takes.
-    pub const BYTES_PER_TRIANGLE: usize = 20;
-
     /// `o`, the origin of a ray leaving triangle `prim` (of `tris`) along
     /// `dir`, or a point a few f32 spacings from it that lies strictly on the
     /// room's side of every neighbour's plane that `o` is not: for each edge
