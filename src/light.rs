@@ -253,6 +253,12 @@ impl Light {
             Light::Area(a) => {
                 let to = q - p;
                 let dist2 = to.length_squared();
+                if dist2 == 0.0 {
+                    // `p` on the light itself (a collision rounded onto
+                    // it): the density `dist^2 / (cos A)` goes to 0 with
+                    // the distance (as `dist^2 / cos^3` along any direction).
+                    return 0.0;
+                }
                 let cos_l = ng.dot(to).abs() / dist2.sqrt();
                 if cos_l == 0.0 {
                     0.0
@@ -273,5 +279,34 @@ impl Light {
             Light::Directional { .. } => "directional",
             Light::Environment { .. } => "environment",
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square_light() -> Light {
+        Light::Area(AreaLight {
+            mesh: 0,
+            first_prim: 0,
+            cdf: vec![0.5, 1.0],
+            area: 1.0,
+            radiance: Rgb::ONE,
+            two_sided: true,
+        })
+    }
+
+    #[test]
+    fn the_area_density_from_a_point_on_the_light_is_zero() {
+        // A collision rounded onto an emitter's face far from the origin
+        // read 0 / 0 here, and the MIS weight of the emission the next ray
+        // found there was NaN (round 12a F5: 348 of 16,384 samples dropped).
+        let p = Vec3::new(1e5, 1e5, 1e5);
+        let ng = Vec3::new(0.0, 0.0, 1.0);
+        assert_eq!(square_light().pdf(p, p, ng), 0.0);
+        // Off the light the density is dist^2 / (cos A).
+        let q = p + Vec3::new(0.0, 0.0, 2.0);
+        assert_eq!(square_light().pdf(q, p, ng), 4.0);
     }
 }

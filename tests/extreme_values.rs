@@ -22,6 +22,11 @@
 //!   whose ends are closer than `f32` squares resolve: `f32` normalisations
 //!   and squared lengths overflowed or underflowed (a light that added
 //!   nothing, a misleading error, a panic).
+//! - A rotated emissive box full of fog far from the origin (2026-12-25,
+//!   round 12a F5): a collision rounded onto the box's face, then a ray from
+//!   it that found the face at distance 0, gave the emission's MIS weight
+//!   `0 / 0` (the light's solid-angle density at its own point); 348 of
+//!   16,384 samples were dropped as non-finite and the furnace read 2% dark.
 
 mod common;
 
@@ -530,4 +535,55 @@ fn a_medium_dense_at_the_scale_of_its_surfaces_f32_spacing_is_warned_about() {
         .replace("500.0", "0.5")
         .replace("-1000.0", "-1.0");
     assert!(warnings(&near).is_empty(), "{:?}", warnings(&near));
+}
+
+/// A furnace: a closed two-sided emissive box (radiance 1, albedo 0.5)
+/// rotated and centred at `(c, c, c)`, filled with a non-absorbing fog of
+/// `sigma_s` 5, the camera inside it; every pixel's truth is `1 / (1 - 0.5)
+/// = 2` at unlimited depth.
+fn fog_furnace(c: f64) -> String {
+    format!(
+        r#"
+[render]
+width = 16
+height = 16
+spp = 64
+max_depth = "unlimited"
+[camera]
+from = [{x}, {c}, {c}]
+at = [{a}, {a}, {a}]
+up = [0.0, 1.0, 0.0]
+fov = 90
+medium = "fog"
+[materials.e]
+type = "emissive"
+radiance = 1.0
+albedo = 0.5
+two_sided = true
+[media.fog]
+type = "homogeneous"
+sigma_a = 0.0
+sigma_s = 5.0
+[[meshes]]
+shape = {{ type = "box", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }}
+transform = {{ rotate = [23.0, 41.0, 17.0], translate = [{c}, {c}, {c}] }}
+material = "e"
+interior = "fog"
+"#,
+        x = c + 0.1,
+        a = c + 1.0,
+    )
+}
+
+#[test]
+fn a_fog_filled_furnace_far_from_the_origin_has_no_non_finite_samples() {
+    for c in [0.0, 1e5] {
+        let (_, out) = common::render_str(&fog_furnace(c), &Overrides::default());
+        assert_eq!(out.nonfinite, 0, "centre {c}");
+        let (mean, se) = common::image_mean_and_se(&out.image, 0);
+        assert!(
+            (mean - 2.0).abs() <= 4.0 * se,
+            "centre {c}: {mean} +- {se}, truth 2"
+        );
+    }
 }
