@@ -33,10 +33,10 @@ pub fn format_metrics(
         format!("{spp:.1} finite samples per pixel in the test image")
     };
     let untestable = !test_exact && !has_variance(test) && m.mse > 0.0;
-    let bias_z_text = if untestable {
-        "not tested".to_string()
+    let (bias_z_text, rel_bias_z_text) = if untestable {
+        ("not tested".to_string(), "not tested".to_string())
     } else {
-        z_text(m.bias_z())
+        (z_text(m.bias_z()), z_text(m.rel_bias_z()))
     };
     format!(
         "pixels          {} x {} ({spp_text})\n\
@@ -46,7 +46,9 @@ pub fn format_metrics(
          MAE             {:.6e}\n\
          mean error      {:+.6e}   (test - reference; z {} from the spread over pixels)\n\
          max |error|     {:.6e}\n\
-         bias^2 estimate {:.6e} +- {:.2e}   (z {}; {}){}",
+         bias^2 estimate {:.6e} +- {:.2e}   (z {}; {}){}\n\
+         rel. bias^2     {:.6e} +- {:.2e}   (z {}; the relative MSE's floor: mean of (e^2 - v_x - v_r) \
+         w(r) - v_r^2 w''(r), w(r) = 1 / (r^2 + {eps}))",
         test.width,
         test.height,
         m.mse,
@@ -70,6 +72,9 @@ pub fn format_metrics(
             (false, false) => "neither image has a variance layer",
         },
         correlated_hint(m),
+        m.rel_bias2,
+        m.rel_bias2_se,
+        rel_bias_z_text,
     )
 }
 

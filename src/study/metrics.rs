@@ -23,6 +23,20 @@
 //!   sign in every pixel long before `bias2` does, whose power against such a
 //!   bias `b` is weaker by about `sqrt(2 v) / b` (hostile round 8: fixed-step
 //!   marching +0.36% read bias2 z 1.9, mean-error z 5.0);
+//! - the relative squared-bias estimate `rel_bias2 = mean((e^2 - v_x - v_r)
+//!   w(r) - v_r^2 w''(r))`, `w(r) = 1 / (r^2 + eps)`: the part of the
+//!   relative MSE that more samples do not remove, the floor a time to a
+//!   relative-MSE target runs into. `bias2` weighs pixels by their
+//!   brightness and can miss a bias confined to dark pixels that dominates
+//!   the relative MSE (hostile round 12: fixed-step transmittance 6% dark in
+//!   the dark pixels, a relative bias floor of 1.06e-3 above a 1e-3 target,
+//!   read bias2 z -1.2 and was given an extrapolated time to the target).
+//!   The weight is the reference's, whose error is in `e`: for an unbiased
+//!   test `E[(b^2 - v_r) w(mu + b)] = w''(mu) sigma_r^4` to second order in
+//!   the reference's error `b` (Gaussian, of variance `sigma_r^2`), which
+//!   the `v_r^2 w''(r)` term removes (in simulation a reference with 20%
+//!   relative noise per pixel gave a mean z of 1.6 without it, -0.2 with
+//!   it). Standard error as for `bias2`;
 //! - efficiency `1 / (MSE * time)` (Veach's efficiency of a Monte Carlo
 //!   estimator, 1997 thesis, section 2.4: inverse variance per unit cost).
 //!
@@ -54,6 +68,11 @@ pub struct Metrics {
     pub bias2: f64,
     /// Standard error of `bias2`.
     pub bias2_se: f64,
+    /// Relative squared-bias estimate `mean((e^2 - v_x - v_r) w(r) - v_r^2
+    /// w''(r))`, `w(r) = 1 / (r^2 + eps)` (module docs; may be negative).
+    pub rel_bias2: f64,
+    /// Standard error of `rel_bias2`.
+    pub rel_bias2_se: f64,
     /// The part of `mean_error_se` that is the reference's own noise
     /// (`sqrt(sum_i mean_c v_r) / N` over the `N` pixels: an upper bound, the
     /// channels' covariance taken at its largest). It is common to every
@@ -64,6 +83,9 @@ pub struct Metrics {
     /// v_r)^2) / N` (the variance of `b^2 - v_r` for a Gaussian reference
     /// error `b` of variance `v_r` is `2 v_r^2`; channels as above).
     pub ref_bias2_se: f64,
+    /// The reference's common part of `rel_bias2_se`: `sqrt(sum_i 2 (mean_c
+    /// v_r w(r))^2) / N`, as for `ref_bias2_se`.
+    pub ref_rel_bias2_se: f64,
 }
 
 /// The standard error of the mean of `k` estimates whose standard errors
@@ -93,6 +115,11 @@ impl Metrics {
     /// `bias2 / bias2_se` (0 when both are 0, infinite when only the error is).
     pub fn bias_z(&self) -> f64 {
         z_of(self.bias2, self.bias2_se)
+    }
+
+    /// `rel_bias2 / rel_bias2_se` (as [`Self::bias_z`]).
+    pub fn rel_bias_z(&self) -> f64 {
+        z_of(self.rel_bias2, self.rel_bias2_se)
     }
 
     /// `mean_error / mean_error_se` (signed; 0 when both are 0).
@@ -188,28 +215,37 @@ pub fn metrics(
     // One term per pixel (channels averaged: they share random numbers, so
     // they are not independent); pixels with exactly one sample have no
     // variance estimate and are left out.
-    let terms = (0..test.len())
-        .filter(|&i| test_exact || test.samples[i] != 1)
-        .map(|i| {
-            let (x, r, vx, vr) = (
-                test.mean[i],
-                reference.mean[i],
-                if test_exact {
-                    [0.0; 3]
-                } else {
-                    test.variance[i]
-                },
-                reference.variance[i],
-            );
-            (0..3)
-                .map(|c| {
-                    let e = x[c] as f64 - r[c] as f64;
-                    e * e - vx[c] as f64 - vr[c] as f64
-                })
-                .sum::<f64>()
-                / 3.0
-        });
+    // Per pixel and channel: (e, v_x, v_r, r) in f64.
+    let judged = |i: usize| {
+        let (x, r, vx, vr) = (
+            test.mean[i],
+            reference.mean[i],
+            if test_exact {
+                [0.0; 3]
+            } else {
+                test.variance[i]
+            },
+            reference.variance[i],
+        );
+        (0..3).map(move |c| {
+            let rv = r[c] as f64;
+            (x[c] as f64 - rv, vx[c] as f64, vr[c] as f64, rv)
+        })
+    };
+    let pixels_judged = || (0..test.len()).filter(|&i| test_exact || test.samples[i] != 1);
+    let terms =
+        pixels_judged().map(|i| judged(i).map(|(e, vx, vr, _)| e * e - vx - vr).sum::<f64>() / 3.0);
     let (bias2, bias2_se) = mean_se(terms);
+    let rel_terms = pixels_judged().map(|i| {
+        judged(i)
+            .map(|(e, vx, vr, r)| {
+                let (w, w2) = relative_weight(r, eps);
+                (e * e - vx - vr) * w - vr * vr * w2
+            })
+            .sum::<f64>()
+            / 3.0
+    });
+    let (rel_bias2, rel_bias2_se) = mean_se(rel_terms);
     let (_, mean_error_se) = mean_se(
         test.mean
             .iter()
@@ -231,6 +267,20 @@ pub fn metrics(
         .sum::<f64>()
         .sqrt()
         / pixels;
+    let ref_rel_bias2_se = (0..test.len())
+        .map(|i| {
+            let m = (0..3)
+                .map(|c| {
+                    let v = f64::from(reference.variance[i][c]).max(0.0);
+                    v * relative_weight(reference.mean[i][c] as f64, eps).0
+                })
+                .sum::<f64>()
+                / 3.0;
+            2.0 * m * m
+        })
+        .sum::<f64>()
+        .sqrt()
+        / pixels;
     Ok(Metrics {
         mse,
         rmse: mse.sqrt(),
@@ -241,9 +291,20 @@ pub fn metrics(
         max_abs_error: max,
         bias2,
         bias2_se,
+        rel_bias2,
+        rel_bias2_se,
         ref_mean_error_se,
         ref_bias2_se,
+        ref_rel_bias2_se,
     })
+}
+
+/// The relative MSE's weight `w(r) = 1 / (r^2 + eps)` of a reference value
+/// `r` and its second derivative `w''(r) = (6 r^2 - 2 eps) / (r^2 + eps)^3`.
+fn relative_weight(r: f64, eps: f64) -> (f64, f64) {
+    let d = r * r + eps;
+    let w = 1.0 / d;
+    (w, (6.0 * r * r - 2.0 * eps) * w * w * w)
 }
 
 /// Per-pixel relative error `sqrt(mean_c e^2 / (r^2 + eps))`, row-major (the
@@ -298,10 +359,19 @@ pub struct RepeatStats {
     /// Mean over pixels and channels of the across-repeat variance `s^2` of
     /// one render; `NaN` if `R < 2`.
     pub variance: f64,
+    /// Relative squared-bias estimate with leave-one-out weights and its
+    /// standard error ([`leave_one_out_rel_bias2`]); `NaN` if `R < 2`.
+    pub rel_bias2: (f64, f64),
 }
 
-/// Across-repeat statistics of `repeats` (same size as `reference`).
-pub fn repeat_stats(repeats: &[&Image], reference: &Image) -> Result<RepeatStats, String> {
+/// Across-repeat statistics of `repeats` (same size as `reference`); `eps`
+/// and `test_exact` as for [`metrics`].
+pub fn repeat_stats(
+    repeats: &[&Image],
+    reference: &Image,
+    eps: f64,
+    test_exact: bool,
+) -> Result<RepeatStats, String> {
     if repeats.is_empty() {
         return Err("no repeats".into());
     }
@@ -334,7 +404,61 @@ pub fn repeat_stats(repeats: &[&Image], reference: &Image) -> Result<RepeatStats
         mean_bias: bias / n,
         bias2: bias2 / n,
         variance: var / n,
+        rel_bias2: leave_one_out_rel_bias2(repeats, reference, eps, test_exact),
     })
+}
+
+/// The relative squared bias of `R >= 2` repeats `x_j` against `reference`,
+/// weighted by the other repeats: per pixel `u = mean_j mean_c (e_j^2 - v_xj
+/// - v_r) w(xbar_-j)`, `w(y) = 1 / (y^2 + eps)`, `xbar_-j` the mean of the
+/// repeats but `j`; returns the mean of `u` over pixels and its standard
+/// error from their spread (`NaN`, `NaN` for `R < 2`).
+///
+/// The weight of each term is independent of both images in it, so the
+/// estimate is exactly unbiased, `E = mean(B^2 E[w])`, whatever the
+/// reference's noise (the reference's own weight `w(r)` correlates with its
+/// error: [`Metrics::rel_bias2`] corrects that to second order, which
+/// overshoots for a reference of a few samples, a mean z of -0.8 against a
+/// 16-spp reference). Each pixel's `u` holds its reference's error once, so
+/// the spread over pixels counts the shared reference once (hostile round
+/// 12: 60 unbiased studies, 8 repeats against a 16-spp reference, z spread
+/// 0.90, none above 1.5; the reference-weighted estimate pooled with its
+/// analytic reference part spread 2.6). Pixels with one sample in a repeat
+/// (no variance estimate) are left out unless `test_exact`.
+pub fn leave_one_out_rel_bias2(
+    repeats: &[&Image],
+    reference: &Image,
+    eps: f64,
+    test_exact: bool,
+) -> (f64, f64) {
+    let k = repeats.len();
+    if k < 2 {
+        return (f64::NAN, f64::NAN);
+    }
+    let kf = k as f64;
+    let terms = (0..reference.len())
+        .filter(|&i| test_exact || repeats.iter().all(|im| im.samples[i] != 1))
+        .map(|i| {
+            let mut u = 0.0;
+            for c in 0..3 {
+                let r = reference.mean[i][c] as f64;
+                let vr = reference.variance[i][c] as f64;
+                let total: f64 = repeats.iter().map(|im| im.mean[i][c] as f64).sum();
+                for im in repeats {
+                    let x = im.mean[i][c] as f64;
+                    let vx = if test_exact {
+                        0.0
+                    } else {
+                        im.variance[i][c] as f64
+                    };
+                    let others = (total - x) / (kf - 1.0);
+                    let e = x - r;
+                    u += (e * e - vx - vr) * relative_weight(others, eps).0;
+                }
+            }
+            u / (3.0 * kf)
+        });
+    mean_se(terms)
 }
 
 /// Least-squares slope of `ln y` against `ln x` over the pairs with both
@@ -514,6 +638,112 @@ mod tests {
         );
     }
 
+    /// Pooled relative squared-bias z-scores of `trials` simulated studies:
+    /// 24 x 24 pixels of values log-uniform in [0.01, 1] (the same in the
+    /// three channels), a reference with relative noise `sr` per pixel, 4
+    /// repeats with relative noise 0.03 and a relative bias `dark_bias` in
+    /// the pixels below 0.1. `corrected = false` adds back the estimate's
+    /// `v_r^2 w''(r)` term (the harness's wrong input). Returns the pooled
+    /// z of [`Metrics::rel_bias2`] and of [`leave_one_out_rel_bias2`].
+    fn pooled_rel_z(trials: usize, sr: f64, dark_bias: f64, corrected: bool) -> Vec<(f64, f64)> {
+        use rand::{RngExt, SeedableRng};
+        let (w, h, repeats, eps) = (24u32, 24u32, 4usize, 0.01);
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(21);
+        let mut normal = normals(22);
+        (0..trials)
+            .map(|_| {
+                let truth: Vec<f64> = (0..w * h)
+                    .map(|_| 10f64.powf(rng.random_range(-2.0..0.0)))
+                    .collect();
+                let mut noisy = |bias: f64, rel_sd: f64| {
+                    let mut im = image(w, h, |_| [0.0; 3]);
+                    for (i, &t) in truth.iter().enumerate() {
+                        let m = if t < 0.1 { t * (1.0 + bias) } else { t };
+                        im.mean[i] = [(m + normal() * rel_sd * t) as f32; 3];
+                        im.variance[i] = [((rel_sd * t).powi(2)) as f32; 3];
+                    }
+                    im.samples = vec![64; (w * h) as usize];
+                    im
+                };
+                let reference = noisy(0.0, sr);
+                let tests: Vec<Image> = (0..repeats).map(|_| noisy(dark_bias, 0.03)).collect();
+                let ms: Vec<Metrics> = tests
+                    .iter()
+                    .map(|t| metrics(t, &reference, eps, false).unwrap())
+                    .collect();
+                let refs: Vec<&Image> = tests.iter().collect();
+                let (loo, loo_se) = leave_one_out_rel_bias2(&refs, &reference, eps, false);
+                let uncorrection = if corrected {
+                    0.0
+                } else {
+                    reference
+                        .mean
+                        .iter()
+                        .zip(&reference.variance)
+                        .map(|(r, v)| (v[0] as f64).powi(2) * relative_weight(r[0] as f64, eps).1)
+                        .sum::<f64>()
+                        / (w * h) as f64
+                };
+                let mean =
+                    ms.iter().map(|m| m.rel_bias2).sum::<f64>() / repeats as f64 + uncorrection;
+                let se: Vec<f64> = ms.iter().map(|m| m.rel_bias2_se).collect();
+                (
+                    mean / pooled_se(&se, ms[0].ref_rel_bias2_se, false),
+                    loo / loo_se,
+                )
+            })
+            .collect()
+    }
+
+    fn mean_and_se(z: &[f64]) -> (f64, f64) {
+        let (m, sd) = mean_and_sd(z);
+        (m, sd / (z.len() as f64).sqrt())
+    }
+
+    fn mean_and_sd(z: &[f64]) -> (f64, f64) {
+        let n = z.len() as f64;
+        let m = z.iter().sum::<f64>() / n;
+        let var = z.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0);
+        (m, var.sqrt())
+    }
+
+    /// Hostile round 12 (F12): a bias confined to the dark pixels (fixed-step
+    /// transmittance 6% dark there, a relative bias floor above the target)
+    /// read bias2 z -1.2, "not biased". The relative squared bias sees it;
+    /// on unbiased studies against a reference with 15% relative noise per
+    /// pixel its z has mean 0 (within 4 standard errors over 300 studies),
+    /// and the harness rejects the estimate without its second-order term
+    /// (whose mean z is about 1.2 there).
+    #[test]
+    fn the_relative_squared_bias_sees_a_bias_in_the_dark_pixels() {
+        let unbiased = pooled_rel_z(300, 0.15, 0.0, true);
+        let z: Vec<f64> = unbiased.iter().map(|z| z.0).collect();
+        let (m, se) = mean_and_se(&z);
+        assert!(m.abs() <= 4.0 * se, "unbiased: mean z {m} +- {se}");
+        let z_old: Vec<f64> = pooled_rel_z(300, 0.15, 0.0, false)
+            .iter()
+            .map(|z| z.0)
+            .collect();
+        let (m_old, se_old) = mean_and_se(&z_old);
+        assert!(
+            m_old > 4.0 * se_old,
+            "the uncorrected estimate is not rejected: mean z {m_old} +- {se_old}"
+        );
+        // Leave-one-out weights: mean 0 and spread 1, each within 4 of its
+        // standard errors (`1 / sqrt(2 (n - 1))` for the spread).
+        let loo: Vec<f64> = unbiased.iter().map(|z| z.1).collect();
+        let (m, sd) = mean_and_sd(&loo);
+        let n = loo.len() as f64;
+        assert!(m.abs() <= 4.0 * sd / n.sqrt(), "leave-one-out: mean z {m}");
+        let tol = 4.0 / (2.0 * (n - 1.0)).sqrt();
+        assert!((sd - 1.0).abs() <= tol, "leave-one-out: spread {sd}");
+        let biased = pooled_rel_z(20, 0.02, -0.06, true);
+        assert!(
+            biased.iter().all(|&(a, b)| a > 4.0 && b > 4.0),
+            "a 6% bias in the dark pixels: z {biased:?}"
+        );
+    }
+
     /// Hostile round 12 (F9): a deterministic (ray-marched) image's
     /// variance layer is its sub-pixel spread, not noise; with `test_exact`
     /// it is not subtracted, and an exact test image against a noisy
@@ -646,15 +876,23 @@ mod tests {
         let r = image(1, 1, |_| [0.0; 3]);
         let a = image(1, 1, |_| [1.0; 3]);
         let b = image(1, 1, |_| [3.0; 3]);
-        let s = repeat_stats(&[&a, &b], &r).unwrap();
+        let s = repeat_stats(&[&a, &b], &r, 0.01, false).unwrap();
         // mean 2, s^2 = 2, bias^2 = 4 - 2/2 = 3.
         assert_eq!((s.mean_bias, s.variance, s.bias2), (2.0, 2.0, 3.0));
-        assert!(repeat_stats(&[&a], &r).unwrap().variance.is_nan());
+        assert!(
+            repeat_stats(&[&a], &r, 0.01, false)
+                .unwrap()
+                .variance
+                .is_nan()
+        );
         // A noisy reference (variance of its mean 0.5) at the same mean:
         // its noise is not bias, 3 - 0.5.
         let mut noisy = r.clone();
         noisy.variance[0] = [0.5; 3];
-        assert_eq!(repeat_stats(&[&a, &b], &noisy).unwrap().bias2, 2.5);
+        assert_eq!(
+            repeat_stats(&[&a, &b], &noisy, 0.01, false).unwrap().bias2,
+            2.5
+        );
     }
 
     #[test]

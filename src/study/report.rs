@@ -259,11 +259,14 @@ pub fn markdown(input: &ReportInput) -> String {
          estimator; a biased one flattens towards 0). `bias z` is the squared-bias estimate over \
          its standard error at the largest budget, `mean z` the mean error over its standard \
          error there (the spread of the per-pixel errors; it sees a bias of one sign in every \
-         pixel that the squared bias, at this noise, cannot); `biased` when `bias z` exceeds \
-         {:.2} or `|mean z|` exceeds {:.2} (one-sided and two-sided, family-wise significance {} \
-         over the two tests of {} configurations, Sidak).\n\n\
-         | configuration | spp | wall (s) | CPU (s) | RMSE | rel. MSE | efficiency | rel. | lookups / path | slope | tail slope | bias z | mean z | biased |\n\
-         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+         pixel that the squared bias, at this noise, cannot), `rel. bias z` the relative \
+         squared-bias estimate over its standard error (the floor of the relative MSE that more \
+         samples do not lower: it sees a bias in the dark pixels that `bias z`, weighted by \
+         brightness, misses); `biased` when `bias z` or `rel. bias z` exceeds {:.2} or `|mean \
+         z|` exceeds {:.2} (one-sided and two-sided, family-wise significance {} over the three \
+         tests of {} configurations, Sidak).\n\n\
+         | configuration | spp | wall (s) | CPU (s) | RMSE | rel. MSE | efficiency | rel. | lookups / path | slope | tail slope | bias z | rel. bias z | mean z | biased |\n\
+         |---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         kind.name(),
         budget_text(budget),
         threshold,
@@ -273,12 +276,12 @@ pub fn markdown(input: &ReportInput) -> String {
     );
     for (c, pts, sm) in &summaries {
         let Some(p) = pts.iter().find(|p| p.point == ip) else {
-            let _ = writeln!(s, "| {} | (not measured) ||||||||||||| ", c.label());
+            let _ = writeln!(s, "| {} | (not measured) |||||||||||||| ", c.label());
             continue;
         };
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             c.label(),
             budget_text(p.spp),
             sig3(p.wall_s),
@@ -295,6 +298,7 @@ pub fn markdown(input: &ReportInput) -> String {
             opt(sm.slope_spp),
             opt(sm.slope_tail),
             opt(sm.bias_z),
+            opt(sm.rel_bias_z),
             opt(sm.mean_error_z),
             match sm.biased {
                 Some(true) => "**yes**",
@@ -374,6 +378,10 @@ pub fn markdown(input: &ReportInput) -> String {
          Pooled over repeats, the standard errors count the reference's own noise once (every \
          repeat is measured against the same reference); a ray-marched configuration's \
          variance layer (its sub-pixel spread) is not noise and is left out.\n\
+         - The relative squared-bias estimate is `mean((e^2 - v_x - v_r) w(r) - v_r^2 w''(r))` \
+         with the relative MSE's weight `w(r) = 1 / (r^2 + eps)`: the relative MSE's floor, \
+         zero in expectation for an unbiased estimator (its last term removes, to second order, \
+         what the reference's own error adds through the weight).\n\
          - The reference's own error enters every configuration's MSE: a configuration cannot \
          be measured below it, and where it is a large part of the MSE the ratios between \
          configurations shrink toward 1 (render the reference with more samples)."

@@ -118,6 +118,16 @@ pub struct Row {
     /// The reference's own part of `bias2_se` (`Metrics::ref_bias2_se`).
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub ref_bias2_se: f64,
+    /// Relative squared-bias estimate (`Metrics::rel_bias2`; `NaN` in rows
+    /// written before it).
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub rel_bias2: f64,
+    /// Standard error of `rel_bias2`.
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub rel_bias2_se: f64,
+    /// The reference's own part of `rel_bias2_se`.
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub ref_rel_bias2_se: f64,
     /// Efficiency `1 / (mse * wall_s)`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub efficiency: f64,
@@ -139,6 +149,14 @@ pub struct Row {
     pub point_bias2_repeats: Option<f64>,
     /// Point: across-repeat variance of one render (needs >= 2 repeats).
     pub point_variance_repeats: Option<f64>,
+    /// Point: relative squared bias with leave-one-out weights and its
+    /// standard error (`metrics::leave_one_out_rel_bias2`; needs >= 2
+    /// repeats).
+    #[serde(default)]
+    pub point_rel_bias2_repeats: Option<f64>,
+    /// Standard error of `point_rel_bias2_repeats`.
+    #[serde(default)]
+    pub point_rel_bias2_repeats_se: Option<f64>,
     /// Point: mean of the repeats' `bias2`.
     pub point_bias2: Option<f64>,
     /// Point: standard error of `point_bias2`.
@@ -148,6 +166,9 @@ pub struct Row {
     /// Point: the repeats' mean error over its standard error.
     #[serde(default)]
     pub point_mean_error_z: Option<f64>,
+    /// Point: the repeats' relative squared bias over its standard error.
+    #[serde(default)]
+    pub point_rel_bias_z: Option<f64>,
     /// Configuration: slope of log RMSE against log spp (-0.5 if unbiased).
     pub cfg_slope_spp: Option<f64>,
     /// Configuration: slope of log RMSE against log wall time.
@@ -163,8 +184,12 @@ pub struct Row {
     /// Configuration: the mean-error z at the largest complete point.
     #[serde(default)]
     pub cfg_mean_error_z: Option<f64>,
-    /// Configuration: whether `cfg_bias_z` or `|cfg_mean_error_z|` exceeds
-    /// its Sidak threshold.
+    /// Configuration: the relative squared-bias z at the largest complete
+    /// point.
+    #[serde(default)]
+    pub cfg_rel_bias_z: Option<f64>,
+    /// Configuration: whether `cfg_bias_z`, `cfg_rel_bias_z` or
+    /// `|cfg_mean_error_z|` exceeds its Sidak threshold.
     pub cfg_biased: Option<bool>,
     /// Fingerprint of everything the row's value depends on.
     pub key: String,
@@ -241,6 +266,8 @@ pub struct Point {
     pub rmse_range: (f64, f64),
     /// Pooled squared-bias estimate and its standard error.
     pub bias2: (f64, f64),
+    /// Pooled relative squared-bias estimate and its standard error.
+    pub rel_bias2: (f64, f64),
     /// Mean error over the repeats and its standard error.
     pub mean_error: (f64, f64),
     /// Mean density lookups per path.
@@ -268,10 +295,17 @@ impl Point {
     /// marcher read z = inf, "biased", against a 256-spp reference whose
     /// noise was its whole error).
     pub fn bias_z(&self) -> f64 {
-        if self.variance_repeats == Some(0.0) && (!self.reference_noise || self.bias2.0.is_nan()) {
+        self.squared_bias_z(self.bias2)
+    }
+    /// Relative squared-bias z-score, as [`Self::bias_z`].
+    pub fn rel_bias_z(&self) -> f64 {
+        self.squared_bias_z(self.rel_bias2)
+    }
+    fn squared_bias_z(&self, (b2, se): (f64, f64)) -> f64 {
+        if self.variance_repeats == Some(0.0) && (!self.reference_noise || b2.is_nan()) {
             return if self.mse > 0.0 { f64::INFINITY } else { 0.0 };
         }
-        metrics::z_of(self.bias2.0, self.bias2.1)
+        metrics::z_of(b2, se)
     }
     /// Mean-error z-score (signed).
     pub fn mean_error_z(&self) -> f64 {
@@ -326,6 +360,18 @@ pub fn points(rows: &[Row], config: &str, repeats: u32) -> Vec<Point> {
                     rmse.iter().copied().fold(f64::NEG_INFINITY, f64::max),
                 ),
                 bias2: (f(&|r| r.bias2), se),
+                // With repeats, the estimate whose weights are independent
+                // of the images they weigh; with one, the render's own.
+                rel_bias2: match (
+                    rs[0].point_rel_bias2_repeats,
+                    rs[0].point_rel_bias2_repeats_se,
+                ) {
+                    (Some(b), Some(se)) => (b, se),
+                    _ => (
+                        f(&|r| r.rel_bias2),
+                        pooled(&|r| r.rel_bias2_se, rs[0].ref_rel_bias2_se),
+                    ),
+                },
                 mean_error: (
                     f(&|r| r.mean_error),
                     pooled(&|r| r.mean_error_se, rs[0].ref_mean_error_se),
@@ -357,8 +403,11 @@ pub struct ConfigSummary {
     pub bias_z: Option<f64>,
     /// Mean-error z-score at the largest complete point (signed).
     pub mean_error_z: Option<f64>,
-    /// Whether the bias z-score exceeds `threshold`, or the mean-error
-    /// z-score's magnitude the two-sided threshold of the same significance.
+    /// Relative squared-bias z-score at the largest complete point.
+    pub rel_bias_z: Option<f64>,
+    /// Whether the bias or the relative bias z-score exceeds `threshold`, or
+    /// the mean-error z-score's magnitude the two-sided threshold of the
+    /// same significance.
     pub biased: Option<bool>,
 }
 
@@ -371,10 +420,15 @@ pub fn summarize(config: &str, points: &[Point], target: f64, threshold: f64) ->
     let last = points.last();
     let bias_z = last.map(|p| p.bias_z()).filter(|z| !z.is_nan());
     let mean_error_z = last.map(|p| p.mean_error_z()).filter(|z| !z.is_nan());
+    let rel_bias_z = last.map(|p| p.rel_bias_z()).filter(|z| !z.is_nan());
     let two_sided = mean_error_threshold(threshold);
-    let biased = match (bias_z, mean_error_z) {
-        (None, None) => None,
-        (b, m) => Some(b.is_some_and(|z| z > threshold) || m.is_some_and(|z| z.abs() > two_sided)),
+    let biased = match (bias_z, rel_bias_z, mean_error_z) {
+        (None, None, None) => None,
+        (b, rb, m) => Some(
+            b.is_some_and(|z| z > threshold)
+                || rb.is_some_and(|z| z > threshold)
+                || m.is_some_and(|z| z.abs() > two_sided),
+        ),
     };
     // A biased estimator's error has a floor: no extrapolation past the
     // measured budgets.
@@ -391,6 +445,7 @@ pub fn summarize(config: &str, points: &[Point], target: f64, threshold: f64) ->
         time_to_target,
         bias_z,
         mean_error_z,
+        rel_bias_z,
         biased,
     }
 }
@@ -402,11 +457,11 @@ pub fn mean_error_threshold(threshold: f64) -> f64 {
     crate::stats::normal_quantile(1.0 - 0.5 * a)
 }
 
-/// One-sided z threshold of the squared-bias test: family-wise significance
-/// `alpha` over two tests (squared bias and mean error) per configuration of
-/// `configs` (Sidak).
+/// One-sided z threshold of the squared-bias tests: family-wise significance
+/// `alpha` over three tests (squared bias, relative squared bias and mean
+/// error) per configuration of `configs` (Sidak).
 pub fn bias_threshold(alpha: f64, configs: usize) -> f64 {
-    crate::stats::normal_quantile(1.0 - crate::stats::sidak(alpha, 2 * configs))
+    crate::stats::normal_quantile(1.0 - crate::stats::sidak(alpha, 3 * configs))
 }
 
 /// Recomputes every `point_*` (except the across-repeat image statistics,
@@ -428,6 +483,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
         r.point_bias2_se = None;
         r.point_bias_z = None;
         r.point_mean_error_z = None;
+        r.point_rel_bias_z = None;
     }
     for (c, pts) in &all {
         let s = summarize(c, pts, target, threshold);
@@ -443,6 +499,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
             };
             r.cfg_bias_z = s.bias_z;
             r.cfg_mean_error_z = s.mean_error_z;
+            r.cfg_rel_bias_z = s.rel_bias_z;
             r.cfg_biased = s.biased;
             if let Some(p) = pts.iter().find(|p| p.point == r.point) {
                 let best = all
@@ -460,6 +517,7 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
                 r.point_bias2_se = Some(p.bias2.1);
                 r.point_bias_z = Some(p.bias_z()).filter(|z| !z.is_nan());
                 r.point_mean_error_z = Some(p.mean_error_z()).filter(|z| !z.is_nan());
+                r.point_rel_bias_z = Some(p.rel_bias_z()).filter(|z| !z.is_nan());
             }
         }
     }
@@ -475,6 +533,8 @@ pub fn set_repeat_stats(rows: &mut [Row], config: &str, point: usize, s: &metric
         r.point_mean_bias = some(s.mean_bias);
         r.point_bias2_repeats = some(s.bias2);
         r.point_variance_repeats = some(s.variance);
+        r.point_rel_bias2_repeats = some(s.rel_bias2.0);
+        r.point_rel_bias2_repeats_se = some(s.rel_bias2.1);
     }
 }
 
@@ -521,6 +581,9 @@ pub(crate) mod tests {
             mean_error_se: 1e-3,
             ref_mean_error_se: 0.0,
             ref_bias2_se: 0.0,
+            rel_bias2: 0.0,
+            rel_bias2_se: 1e-3,
+            ref_rel_bias2_se: 0.0,
             efficiency: 1.0 / (mse * spp as f64 * 0.01),
             point_mse: None,
             point_rmse: None,
@@ -531,10 +594,13 @@ pub(crate) mod tests {
             point_mean_bias: None,
             point_bias2_repeats: None,
             point_variance_repeats: None,
+            point_rel_bias2_repeats: None,
+            point_rel_bias2_repeats_se: None,
             point_bias2: None,
             point_bias2_se: None,
             point_bias_z: None,
             point_mean_error_z: None,
+            point_rel_bias_z: None,
             cfg_slope_spp: None,
             cfg_slope_time: None,
             cfg_slope_tail: None,
@@ -542,6 +608,7 @@ pub(crate) mod tests {
             cfg_time_to_target_how: String::new(),
             cfg_bias_z: None,
             cfg_mean_error_z: None,
+            cfg_rel_bias_z: None,
             cfg_biased: None,
             key: "k".into(),
         }
@@ -564,17 +631,20 @@ pub(crate) mod tests {
             mae: 1e-3,
             rmse_range: (1.5e-3, 1.5e-3),
             bias2: (2.5e-7, 3.0e-7),
+            rel_bias2: (1e-5, 2e-5),
             mean_error: (1e-5, 1e-4),
             lookups_per_path: 0.0,
             variance_repeats: Some(0.0),
             reference_noise: true,
         };
         assert!((p.bias_z() - 2.5 / 3.0).abs() < 1e-9, "{}", p.bias_z());
+        assert!((p.rel_bias_z() - 0.5).abs() < 1e-9, "{}", p.rel_bias_z());
         let exact_reference = Point {
             reference_noise: false,
             ..p.clone()
         };
         assert_eq!(exact_reference.bias_z(), f64::INFINITY);
+        assert_eq!(exact_reference.rel_bias_z(), f64::INFINITY);
     }
 
     #[test]
@@ -633,6 +703,48 @@ pub(crate) mod tests {
         assert!((b.cfg_mean_error_z.unwrap() - 6.0).abs() < 1e-9);
         assert_eq!(b.cfg_biased, Some(true));
         assert_eq!(rows[0].cfg_biased, Some(false));
+    }
+
+    /// Hostile round 12 (F12): a configuration biased only in relative
+    /// error (its squared-bias and mean-error z low) is flagged by the
+    /// relative squared bias and gets no extrapolated time to the target
+    /// (its relative MSE has a floor); the repeats' leave-one-out estimate
+    /// is used where there is one. Without it, the same rows read "not
+    /// biased" and extrapolated.
+    #[test]
+    fn a_relative_bias_floor_flags_the_configuration_and_stops_extrapolation() {
+        let rows_with = |floor: Option<f64>| {
+            let mut rows = Vec::new();
+            for (p, spp) in [4u32, 16].iter().enumerate() {
+                for r in 0..2 {
+                    // rel_mse = 2 / spp + 0.01: the target 0.05 is past the
+                    // measured budgets (0.51, 0.135).
+                    let mut a = row("a", p, r, *spp, 1.0 / *spp as f64 + 0.005);
+                    if let Some(f) = floor {
+                        a.point_rel_bias2_repeats = Some(f);
+                        a.point_rel_bias2_repeats_se = Some(1e-3);
+                    }
+                    rows.push(a);
+                }
+            }
+            aggregate(
+                &mut rows,
+                &["a".to_string()],
+                2,
+                0.05,
+                bias_threshold(1e-3, 1),
+            );
+            rows.remove(0)
+        };
+        let a = rows_with(Some(0.01));
+        assert!((a.cfg_rel_bias_z.unwrap() - 10.0).abs() < 1e-9);
+        assert!(a.cfg_bias_z.unwrap() < 1.0);
+        assert_eq!(a.cfg_biased, Some(true));
+        assert_eq!(a.cfg_time_to_target_s, None);
+        assert_eq!(a.cfg_time_to_target_how, "not reached");
+        let unflagged = rows_with(None);
+        assert_eq!(unflagged.cfg_biased, Some(false));
+        assert_eq!(unflagged.cfg_time_to_target_how, "extrapolated");
     }
 
     #[test]

@@ -335,6 +335,9 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     mean_error_se: met.mean_error_se,
                     ref_mean_error_se: met.ref_mean_error_se,
                     ref_bias2_se: met.ref_bias2_se,
+                    rel_bias2: met.rel_bias2,
+                    rel_bias2_se: met.rel_bias2_se,
+                    ref_rel_bias2_se: met.ref_rel_bias2_se,
                     efficiency: 1.0 / (met.mse * m.wall_s),
                     point_mse: None,
                     point_rmse: None,
@@ -345,10 +348,13 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     point_mean_bias: None,
                     point_bias2_repeats: None,
                     point_variance_repeats: None,
+                    point_rel_bias2_repeats: None,
+                    point_rel_bias2_repeats_se: None,
                     point_bias2: None,
                     point_bias2_se: None,
                     point_bias_z: None,
                     point_mean_error_z: None,
+                    point_rel_bias_z: None,
                     cfg_slope_spp: None,
                     cfg_slope_time: None,
                     cfg_slope_tail: None,
@@ -356,6 +362,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     cfg_time_to_target_how: String::new(),
                     cfg_bias_z: None,
                     cfg_mean_error_z: None,
+                    cfg_rel_bias_z: None,
                     cfg_biased: None,
                     key: keys[ci].clone(),
                 });
@@ -387,12 +394,13 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
             if complete && missing && !matches!(stage, Stage::Rows { .. }) {
                 let imgs = point_images(&mut scene, out, &rows, &c.name, p, repeats, images, &bar)?;
                 let refs: Vec<&Image> = imgs.iter().collect();
-                let s = metrics::repeat_stats(&refs, &reference.image).map_err(|message| {
-                    Error::File {
+                let exact = est.integrator.as_deref() == Some("raymarch");
+                let s = metrics::repeat_stats(&refs, &reference.image, eps, exact).map_err(
+                    |message| Error::File {
                         file: study.file.clone(),
                         message: format!("{key_path}: {message}"),
-                    }
-                })?;
+                    },
+                )?;
                 results::set_repeat_stats(&mut rows, &c.name, p, &s);
                 results::save(out, &rows)?;
                 if p != image_point {
