@@ -676,3 +676,97 @@ interior = "layer"
         );
     }
 }
+
+/// A closed black box of emitted radiance 1, filled with `medium` (a medium
+/// of emission 1 and no scattering), the camera inside: emission-absorption
+/// equilibrium, every pixel 1 in every channel for any density.
+fn equilibrium_box(medium: &str) -> String {
+    format!(
+        r#"
+[render]
+width = 8
+height = 8
+spp = 4
+max_depth = "unlimited"
+[camera]
+from = [0.0, 0.0, 0.0]
+at = [0.0, 0.0, -2.0]
+fov = 90
+medium = "m"
+[materials.e]
+type = "emissive"
+radiance = 1.0
+albedo = 0.0
+two_sided = true
+[media.m]
+{medium}
+emission = 1.0
+[[meshes]]
+shape = {{ type = "box", min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }}
+material = "e"
+"#
+    )
+}
+
+/// The worst `|pixel - 1|` over pixels and channels.
+fn worst_from_one(out: &RenderOutput) -> f64 {
+    out.image
+        .mean
+        .iter()
+        .flatten()
+        .map(|&v| (v as f64 - 1.0).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Hostile round 13 (F1): once a channel of `sigma_a` 1e10 fell below the
+/// cut-off its sub-steps were no longer shortened, and the left and
+/// trapezoid rules weighted the rest of the step, optical depth 2e8, by its
+/// start's transmittance: [1, 1.007, 183] and [1, 1.00002, 92] for a truth
+/// of 1. A sub-step thicker than `max_step_depth` is now integrated exactly
+/// with the rule's source and extinction: every channel, every rule, is
+/// within 6% of 1 (the left rule's first-order error over sub-steps of depth
+/// 0.1 is 5%; the others are second order).
+#[test]
+fn a_channel_cut_off_adds_no_light_under_any_rule() {
+    let text = equilibrium_box("type = \"homogeneous\"\nsigma_a = [0.0, 1.0, 1e10]\nsigma_s = 0.0");
+    for rule in ["left", "midpoint", "trapezoid"] {
+        let (_, out) = render(
+            &with_raymarch(&text, &format!("rule = \"{rule}\"")),
+            &raymarch(),
+        );
+        let worst = worst_from_one(&out);
+        assert!(worst < 0.06, "rule {rule}: worst |L - 1| = {worst}");
+    }
+}
+
+/// Hostile round 13 (F2): a grid of voxels up to 1e15 per unit (density 1e3
+/// x scale 1e12) beside empty ones. Sub-steps were sized by the extinction
+/// at the middle of the whole step: where that was inside a dense voxel, the
+/// empty start of the step was cut into sub-steps of 1e-15 until the ray's
+/// budget was spent, and the dense step then became one sample behind its
+/// own extinction: the image read 0.50 (pixels at 0) for a truth of 1, and
+/// 0 at a scale of 1e14. Each sub-step is now sized by the extinction at its
+/// own middle: within 6% of 1 everywhere at both scales, under each rule.
+#[test]
+fn a_dense_voxel_beside_empty_ones_keeps_its_emission() {
+    for scale in ["1e12", "1e14"] {
+        let text = equilibrium_box(&format!(
+            "type = \"heterogeneous\"\n\
+             density = {{ type = \"grid\", resolution = [3, 3, 3], data = [0, 0, 0, 0, 5, 0, 0, 0, 0, 0, 1, 0, 1e3, 0, 2, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 9] }}\n\
+             density_scale = {scale}\n\
+             bounds = {{ min = [-1.0, -1.0, -1.0], max = [1.0, 1.0, 1.0] }}\n\
+             sigma_a = 1.0"
+        ));
+        for rule in ["left", "midpoint", "trapezoid"] {
+            let (_, out) = render(
+                &with_raymarch(&text, &format!("rule = \"{rule}\"")),
+                &raymarch(),
+            );
+            let worst = worst_from_one(&out);
+            assert!(
+                worst < 0.06,
+                "scale {scale}, rule {rule}: worst |L - 1| = {worst}"
+            );
+        }
+    }
+}

@@ -83,14 +83,23 @@
 //! extinction at its middle times its length exceeds
 //! [`RayMarchSettings::max_step_depth`] (0.1 by default) in a channel whose
 //! camera transmittance is still above the cut-off is therefore cut into
-//! sub-steps, each integrated by the rule, chosen one at a time: the rest of
-//! the step into `ceil(depth / max_step_depth)` equal parts by the depth of
-//! the channels still live, so once a dense channel is cut off the rest of
-//! the step is one sub-step (a channel of 1e7 per unit asked for 2e6
-//! sub-steps per step, took the ray's whole budget and left every later
-//! segment black; hostile round 11). Sub-steps count against the ray's
+//! sub-steps, each integrated by the rule, chosen one at a time: the longest
+//! (within a factor 2) whose depth, the extinction at its own middle in the
+//! channels still live times its length, is at most `max_step_depth`
+//! ([`sub_step_length`]), so once a dense channel is cut off the rest of the
+//! step is one sub-step (a channel of 1e7 per unit asked for 2e6 sub-steps
+//! per step, took the ray's whole budget and left every later segment black;
+//! hostile round 11), and empty space beside a dense voxel is not cut by the
+//! voxel's extinction (sized by the step's middle, a voxel of 1e14 made the
+//! empty start of its step crawl until the budget was spent, and the image
+//! read 0 for a truth of 1; round 13). Sub-steps count against the ray's
 //! `max_steps` like steps; with the budget spent a step is not cut further.
-//! The coarse companion doubles `max_step_depth` with the step.
+//! A sub-step still thicker than `max_step_depth` in some channel (cut off,
+//! budget spent, or below the `f64` spacing) is integrated exactly with the
+//! rule's source and extinction ([`thick_or`]): the rule's own weight of it
+//! grew with its depth (the left rule read 183 for a truth of 1 in a channel
+//! of 1e10 once cut off; round 13). The coarse companion doubles
+//! `max_step_depth` with the step.
 //!
 //! ## Its own error
 //!
@@ -388,44 +397,50 @@ fn march_camera_segment(
             t_march
         };
         // Sub-steps of an optically thick step (module docs), chosen one at
-        // a time: the rest of the step is cut by its depth (the extinction
-        // of the step's middle) in the channels not yet cut off, so a dense
-        // channel stops shortening the sub-steps once it is cut off (round
-        // 11: a channel of 1e7 cut every step into 2e6 sub-steps, took the
-        // ray's whole budget and left the later segments black). Each
-        // sub-step past the first takes one from the ray's budget; with none
-        // left the rest of the step is one sub-step.
-        let (sa_mid, ss_mid) = m.sigma_a_s(seg.point_f64(&scene.geometry, 0.5 * (a0 + b0)));
-        let st_unit = (sa_mid + ss_mid).as_dvec3();
-        let live = |d: f64, t: f64| if t > cutoff && t > 0.0 { d } else { 0.0 };
+        // a time, each by the extinction at its own middle in the channels
+        // not yet cut off: a dense channel stops shortening the sub-steps
+        // once it is cut off (round 11: a channel of 1e7 cut every step into
+        // 2e6 sub-steps, took the ray's whole budget and left the later
+        // segments black), and empty space next to a dense voxel is not cut
+        // by the voxel's extinction (round 13: the step's middle in a voxel
+        // of 1e14 cut the empty start of the step into sub-steps of 1e-15
+        // until the budget was spent). Each sub-step past the first takes
+        // one from the ray's budget; with none left the rest of the step is
+        // one sub-step.
         let mut a = a0;
         while a < b0 {
-            let rest = b0 - a;
             let t_now = transmit(tau);
-            let depth = live(st_unit.x * rest, t_now.x)
-                .max(live(st_unit.y * rest, t_now.y))
-                .max(live(st_unit.z * rest, t_now.z));
+            let live = |st: DVec3, h: f64| {
+                let d = |s: f64, t: f64| if t > cutoff && t > 0.0 { s * h } else { 0.0 };
+                d(st.x, t_now.x).max(d(st.y, t_now.y)).max(d(st.z, t_now.z))
+            };
             let mut b = b0;
-            if depth > max_depth && budget.left > 0 {
-                let k = (depth / max_depth).ceil();
-                let end = a + rest / k;
-                if end > a && end < b0 {
-                    b = end;
+            if budget.left > 0 {
+                let depth_of = |h: f64| {
+                    let (sa, ss) = m.sigma_a_s(seg.point_f64(&scene.geometry, a + 0.5 * h));
+                    live((sa + ss).as_dvec3(), h)
+                };
+                let h = sub_step_length(b0 - a, max_depth, depth_of);
+                if a + h > a && a + h < b0 {
+                    b = a + h;
                     budget.left -= 1;
                     counters.march_steps += 1;
                 }
             }
             let hh = b - a;
+            let t_a = transmit(tau);
             match rm.rule {
                 QuadratureRule::Left => {
                     let (s, st) = source(a, counters);
-                    l += transmit(tau) * s.as_dvec3() * hh;
-                    tau += st.as_dvec3() * hh;
+                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                    l += thick_or(t_a, s, st, hh, max_depth, t_a * s * hh);
+                    tau += st * hh;
                 }
                 QuadratureRule::Midpoint => {
                     let (s, st) = source(0.5 * (a + b), counters);
-                    let st = st.as_dvec3();
-                    l += transmit(tau + st * (0.5 * hh)) * s.as_dvec3() * hh;
+                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                    let rule = transmit(tau + st * (0.5 * hh)) * s * hh;
+                    l += thick_or(t_a, s, st, hh, max_depth, rule);
                     tau += st * hh;
                 }
                 QuadratureRule::Trapezoid => {
@@ -434,11 +449,13 @@ fn march_camera_segment(
                         None => source(a, counters),
                     };
                     let (sb, stb) = source(b, counters);
-                    let tau_b = tau + (sta.as_dvec3() + stb.as_dvec3()) * (0.5 * hh);
-                    l += (transmit(tau) * sa.as_dvec3() + transmit(tau_b) * sb.as_dvec3())
-                        * (0.5 * hh);
+                    let (sa, sta, sb, stb) =
+                        (sa.as_dvec3(), sta.as_dvec3(), sb.as_dvec3(), stb.as_dvec3());
+                    let tau_b = tau + (sta + stb) * (0.5 * hh);
+                    let rule = (t_a * sa + transmit(tau_b) * sb) * (0.5 * hh);
+                    l += thick_or(t_a, 0.5 * (sa + sb), 0.5 * (sta + stb), hh, max_depth, rule);
                     tau = tau_b;
-                    cached = Some((sb, stb));
+                    cached = Some((sb.as_vec3(), stb.as_vec3()));
                 }
             }
             if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
@@ -487,6 +504,77 @@ fn march_camera_segment(
     }
     *tr = transmit(tau).as_vec3();
     l.as_vec3()
+}
+
+/// Most evaluations of the extinction that choose one sub-step.
+const SUB_STEP_REFINEMENTS: u32 = 24;
+
+/// The length of the next sub-step of a step whose `rest` is left: the
+/// whole rest if its optical depth `depth_of(rest)` (the live channels'
+/// extinction at the candidate's middle times its length) is at most
+/// `max_depth`, else close to the longest candidate that is (within a
+/// factor 2), found in a bracket: the first guess divides the rest by its
+/// depth over `max_depth` (exact in a homogeneous medium), later ones take
+/// the geometric mean of the longest accepted and the shortest refused
+/// length. A guess from the extinction of the rest's middle alone, taken
+/// as it came, made empty space beside a dense voxel crawl in sub-steps
+/// sized for the voxel (hostile round 13). If no candidate is accepted
+/// within [`SUB_STEP_REFINEMENTS`] evaluations, the shortest refused one,
+/// a thick sub-step ([`thick_or`] integrates it).
+fn sub_step_length(rest: f64, max_depth: f64, depth_of: impl Fn(f64) -> f64) -> f64 {
+    let mut hi_depth = depth_of(rest);
+    if hi_depth <= max_depth {
+        return rest;
+    }
+    let (mut lo, mut hi) = (0.0f64, rest);
+    for _ in 0..SUB_STEP_REFINEMENTS {
+        let h = if lo > 0.0 {
+            (lo * hi).sqrt()
+        } else {
+            hi / (hi_depth / max_depth).ceil()
+        };
+        if !(h > lo && h < hi) {
+            break;
+        }
+        let d = depth_of(h);
+        if d <= max_depth {
+            lo = h;
+            if hi <= 2.0 * lo || d >= 0.5 * max_depth {
+                break;
+            }
+        } else {
+            hi = h;
+            hi_depth = d;
+        }
+    }
+    if lo > 0.0 { lo } else { hi }
+}
+
+/// A sub-step's contribution per channel: `rule`, the quadrature rule's,
+/// where the sub-step's optical depth `st h` is at most `max_depth`, and
+/// where it is thicker (a channel cut off, whose sub-steps are no longer
+/// shortened; the step budget spent; a sub-step shorter than the `f64`
+/// spacing would be) the exact integral `t_a s (1 - e^(-st h)) / st` of the
+/// source `s` and extinction `st` held at the rule's values from the
+/// sub-step's start, of transmittance `t_a` (the exponential step of Max
+/// 1995, "Optical models for direct volume rendering", IEEE TVCG 1(2)). The
+/// rule's weight of a thick sub-step grows with its depth where the
+/// contribution cannot exceed `t_a s / st` (hostile round 13: the left rule
+/// read 183 for a truth of 1 in a channel of `sigma_a` 1e10 once cut off).
+fn thick_or(t_a: DVec3, s: DVec3, st: DVec3, h: f64, max_depth: f64, rule: DVec3) -> DVec3 {
+    let c = |t: f64, s: f64, st: f64, rule: f64| {
+        let depth = st * h;
+        if depth > max_depth {
+            t * s * -(-depth).exp_m1() / st
+        } else {
+            rule
+        }
+    };
+    DVec3::new(
+        c(t_a.x, s.x, st.x, rule.x),
+        c(t_a.y, s.y, st.y, rule.y),
+        c(t_a.z, s.z, st.z, rule.z),
+    )
 }
 
 /// Where the march of an infinite camera segment starting at `t0` ends and
