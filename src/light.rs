@@ -92,8 +92,7 @@ impl AreaLight {
         let mut cdf = Vec::with_capacity(prims.len());
         let mut acc = 0.0f64;
         for prim in prims {
-            let [a, b, c] = geometry.triangle(prim);
-            acc += 0.5 * (b - a).cross(c - a).length() as f64;
+            acc += geometry.triangle_area(prim);
             cdf.push(acc as f32);
         }
         if acc <= 0.0 {

@@ -98,3 +98,56 @@ fn rays_through_a_large_null_quad_are_not_shifted() {
         );
     }
 }
+
+/// Hostile round 13 (2026-12-25): an emissive strip 2 long and 2e-6 wide,
+/// rotated (a sliver quad: its triangles' edges nearly parallel). Its area,
+/// and so the power next-event estimation gives it, came from the f32 cross
+/// product of the edges, which cancels: 1.8% low, and the floor under it
+/// read 1.7-1.9% dark (z -8). The light's area is now the f64 area of the
+/// triangles as loaded.
+#[test]
+fn a_sliver_emitter_has_the_area_of_its_triangles() {
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let text = format!(
+        r#"
+[render]
+width = 4
+height = 4
+spp = 1
+[camera]
+from = [0.0, 3.0, 0.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+[materials.e]
+type = "emissive"
+radiance = 1.0
+[[meshes]]
+shape = {{ type = "quad", corner = [{x0}, 0.5, {z0}], u = [{ux}, 0.0, {uz}], v = [{vx}, 0.0, {vz}] }}
+material = "e"
+"#,
+        x0 = -c,
+        z0 = s,
+        ux = 2.0 * c,
+        uz = -2.0 * s,
+        vx = 2e-6 * s,
+        vz = 2e-6 * c,
+    );
+    let scene = common::scene_from_str(&text, &Overrides::default());
+    let voltrace::light::Light::Area(light) = &scene.lights[0] else {
+        panic!("the strip is an area light");
+    };
+    let exact: f64 = scene
+        .geometry
+        .mesh_prims(light.mesh)
+        .map(|prim| {
+            let [a, b, c] = scene.geometry.triangle(prim).map(|v| v.as_dvec3());
+            0.5 * (b - a).cross(c - a).length()
+        })
+        .sum();
+    let rel = (light.area as f64 - exact).abs() / exact;
+    assert!(
+        rel < 1e-6,
+        "area {} against {exact} ({rel:.2e})",
+        light.area
+    );
+}

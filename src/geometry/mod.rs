@@ -334,9 +334,12 @@ impl Geometry {
         (below > 0.0).then_some(below)
     }
 
-    /// Area of triangle `prim`, squared scene units.
-    pub fn triangle_area(&self, prim: u32) -> f32 {
-        let [a, b, c] = self.triangle(prim);
+    /// Area of triangle `prim`, squared scene units, from the f64 cross
+    /// product of its f64 edges: in f32 the cross product of a sliver's
+    /// edges cancels (a strip 2 long and 2e-6 wide lost 1.8% of its area,
+    /// and an emitter so shaped as much of its light; hostile round 13).
+    pub fn triangle_area(&self, prim: u32) -> f64 {
+        let [a, b, c] = self.triangle(prim).map(|v| v.as_dvec3());
         0.5 * (b - a).cross(c - a).length()
     }
 

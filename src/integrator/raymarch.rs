@@ -1000,13 +1000,14 @@ fn lights_by_rules(
                 let prims = scene.geometry.mesh_prims(a.mesh);
                 for prim in prims {
                     let [v0, v1, v2] = scene.geometry.triangle(prim);
-                    let ng_l = (v1 - v0).cross(v2 - v0);
-                    let area = 0.5 * ng_l.length();
+                    // Area and normal in f64: a sliver's f32 cross product
+                    // cancels (round 13).
+                    let area = scene.geometry.triangle_area(prim);
                     if area == 0.0 {
                         continue;
                     }
-                    let ng_l = ng_l.normalize();
-                    let da = area / (k * k) as f32;
+                    let ng_l = scene.geometry.normal(prim);
+                    let da = (area / (k * k) as f64) as f32;
                     for q in subtriangle_centroids(v0, v1, v2, k) {
                         let to = q - p;
                         let dist2 = to.length_squared();
