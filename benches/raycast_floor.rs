@@ -88,7 +88,7 @@ fn secondary_rays(scene: &Scene, seed: u64) -> Vec<Ray> {
     let mut cdf = Vec::with_capacity(tris.len());
     let mut total = 0.0f64;
     for p in 0..tris.len() as u32 {
-        total += g.triangle_area(p) as f64;
+        total += g.triangle_area(p);
         cdf.push(total);
     }
     let scale = g.bounds().map_or(1.0, |(a, b)| (b - a).length());
