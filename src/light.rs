@@ -82,6 +82,8 @@ pub struct LightSample {
     /// shadow ray toward it stops just short of that triangle's plane
     /// ([`Geometry::t_short_of`]) rather than at `dist`.
     pub prim: Option<u32>,
+    /// For a point light, its position (the shadow ray's exact end).
+    pub point: Option<Vec3>,
 }
 
 impl AreaLight {
@@ -168,6 +170,7 @@ impl Light {
                     pdf: dist2 / (cos_l * a.area),
                     is_delta: false,
                     prim: Some(prim),
+                    point: None,
                 })
             }
             Light::Point {
@@ -187,6 +190,7 @@ impl Light {
                     pdf: 1.0,
                     is_delta: true,
                     prim: None,
+                    point: Some(*position),
                 })
             }
             Light::Directional {
@@ -199,6 +203,7 @@ impl Light {
                 pdf: 1.0,
                 is_delta: true,
                 prim: None,
+                point: None,
             }),
             Light::Environment { radiance } => Some(LightSample {
                 d: uniform_sphere(u),
@@ -207,6 +212,7 @@ impl Light {
                 pdf: INV_4PI,
                 is_delta: false,
                 prim: None,
+                point: None,
             }),
         }
     }

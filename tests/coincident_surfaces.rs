@@ -281,3 +281,78 @@ irradiance = 3.14159265358979
         );
     }
 }
+
+/// A wall at z = -1 over a floor at y = 0, a point light at height `h`
+/// above the floor, a camera that sees only the wall; `fog` fills the space
+/// with a homogeneous medium (single scattering is then what the camera
+/// sees in front of the wall too). The image is deterministic at depth 1
+/// (pixel centres, a point light, nothing emissive for a bounce to find).
+fn lamp_on_floor(h: f64, fog: bool) -> String {
+    let mut s = format!(
+        r#"
+[render]
+width = 24
+height = 24
+spp = 1
+max_depth = 1
+jitter = false
+[raymarch]
+subpixels = 1
+[camera]
+from = [0.0, 1.5, 4.0]
+at = [0.0, 1.5, -1.0]
+fov = 20
+[materials.w]
+type = "diffuse"
+albedo = 0.7
+[[meshes]]
+shape = {{ type = "quad", corner = [-3.0, 0.0, 3.0], u = [6.0, 0.0, 0.0], v = [0.0, 0.0, -6.0] }}
+material = "w"
+[[meshes]]
+shape = {{ type = "quad", corner = [-3.0, 0.0, -1.0], u = [6.0, 0.0, 0.0], v = [0.0, 3.0, 0.0] }}
+material = "w"
+[[lights]]
+type = "point"
+position = [0.3, {h}, 0.2]
+intensity = 2.0
+"#
+    );
+    if fog {
+        s = s.replace("fov = 20", "fov = 20\nmedium = \"fog\"")
+            + "[media.fog]\ntype = \"homogeneous\"\nsigma_a = 0.05\nsigma_s = 0.2\n";
+    }
+    s
+}
+
+/// Hostile round 13b (2026-12-25): a point light exactly on a floor. The
+/// shadow ray to it from the wall met the floor's plane at the light, and
+/// the hit's rounding put it before or after the ray's end at random: 114
+/// of 459 wall pixels black in the marcher, about 1 in 12 in `volpath`, the
+/// wall 2.2% dark, and in fog the marcher 32% dark. An opaque surface whose
+/// plane holds the light no longer occludes it: every pixel, with and
+/// without fog, equals the light 1e-5 above the floor to 1e-4 (the physical
+/// change is about 1e-5).
+#[test]
+fn a_point_light_on_a_floor_is_not_shadowed_by_it() {
+    for fog in [false, true] {
+        for integrator in ["raymarch", "volpath"] {
+            let ov = Overrides {
+                integrator: Some(integrator.into()),
+                ..Default::default()
+            };
+            let (_, on) = common::render_str(&lamp_on_floor(0.0, fog), &ov);
+            let (_, above) = common::render_str(&lamp_on_floor(1e-5, fog), &ov);
+            let worst = on
+                .image
+                .mean
+                .iter()
+                .zip(&above.image.mean)
+                .map(|(a, b)| ((a[0] - b[0]) / b[0]).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                worst < 1e-4,
+                "{integrator}, fog {fog}: worst relative difference {worst}"
+            );
+        }
+    }
+}

@@ -334,6 +334,27 @@ impl Geometry {
         (below > 0.0).then_some(below)
     }
 
+    /// Whether point `q` lies in the plane of triangle `prim` to within a few
+    /// `f32` spacings of the larger of their coordinates (in f64: a point
+    /// light placed on a surface, whose coordinates and the triangle's were
+    /// each rounded to f32). False for a degenerate triangle.
+    pub fn plane_holds(&self, prim: u32, q: Vec3) -> bool {
+        let [a, b, c] = self.tris[prim as usize].map(|v| v.as_dvec3());
+        let n = (b - a).cross(c - a);
+        let len = n.length();
+        if len == 0.0 || !len.is_finite() {
+            return false;
+        }
+        let q64 = q.as_dvec3();
+        let scale = q64
+            .abs()
+            .max(a.abs())
+            .max(b.abs())
+            .max(c.abs())
+            .max_element();
+        n.dot(q64 - a).abs() / len <= 4.0 * f32::EPSILON as f64 * scale
+    }
+
     /// Area of triangle `prim`, squared scene units, from the f64 cross
     /// product of its f64 edges: in f32 the cross product of a sliver's
     /// edges cancels (a strip 2 long and 2e-6 wide lost 1.8% of its area,

@@ -946,7 +946,10 @@ fn lights_by_rules(
                     continue;
                 }
                 let o = origin_for(d);
-                let end = ShadowEnd::Distance((*position - o.o).dot(d));
+                let end = ShadowEnd::Point {
+                    dist: (*position - o.o).dot(d),
+                    at: *position,
+                };
                 let t = transmittance(scene, rm, o, d, end, medium, counters);
                 sum += fv * t * *intensity / (dist * dist);
             }

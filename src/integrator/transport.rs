@@ -16,9 +16,22 @@ use crate::scene::Scene;
 /// Where a shadow ray ends.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ShadowEnd {
-    /// At this distance from the origin (a point light), or never (infinite:
-    /// directional and environment lights).
+    /// At this distance from the origin, or never (infinite: directional and
+    /// environment lights).
     Distance(f32),
+    /// At point light `at`, `dist` from the origin. An opaque triangle whose
+    /// plane holds `at` (to within the rounding of the coordinates,
+    /// [`crate::geometry::Geometry::plane_holds`]: a lamp placed on a table)
+    /// does not occlude it: the segment meets that plane only at its end,
+    /// where the hit's rounding put it before or after the end at random
+    /// (hostile round 13: a point light on a floor left 1 in 12 of the wall
+    /// pixels it lit black, the wall 2.2% dark, and in fog the marcher 32%).
+    Point {
+        /// Distance from the origin to the light, along the ray.
+        dist: f32,
+        /// The light's position.
+        at: Vec3,
+    },
     /// At a point sampled on scene triangle `prim` (an area light): the ray
     /// stops just short of that triangle's plane
     /// ([`crate::geometry::Geometry::t_short_of`]), so the light's own surface
@@ -155,7 +168,7 @@ pub fn walk_segments(
     let start = origin.into();
     let ray = Ray::new(start.o, d);
     let t_end = match end {
-        ShadowEnd::Distance(dist) => dist,
+        ShadowEnd::Distance(dist) | ShadowEnd::Point { dist, .. } => dist,
         ShadowEnd::Surface(prim) => match scene.geometry.t_short_of(&ray, prim) {
             Some(t) => t,
             // The light's plane is not ahead: nothing is left between.
@@ -242,14 +255,29 @@ fn walk_gathered<S: ShadowSegments>(
     let d = ray.d;
     let mut buf = [Crossing::default(); GATHERED_CROSSINGS];
     counters.rays += 1;
+    let lamp_surface = |prim: u32| match end {
+        ShadowEnd::Point { at, .. } => scene.geometry.plane_holds(prim, at),
+        _ => false,
+    };
     let n = match scene
         .geometry
-        .crossings(&ray, 0.0, t_end, &mut buf, |prim| scene.is_opaque(prim))
-    {
+        .crossings(&ray, 0.0, t_end, &mut buf, |prim| {
+            scene.is_opaque(prim) && !lamp_surface(prim)
+        }) {
         Crossings::Found(n) => n,
         Crossings::Blocked => return Some(Rgb::ZERO),
         Crossings::Overflow => return None,
     };
+    // The opaque surfaces the lamp lies on, passed over above, are not
+    // interfaces either.
+    let mut kept = 0;
+    for i in 0..n {
+        if !scene.is_opaque(buf[i].prim) {
+            buf[kept] = buf[i];
+            kept += 1;
+        }
+    }
+    let n = kept;
     let crossings = &mut buf[..n];
     crossings.sort_unstable_by(|a, b| a.t.total_cmp(&b.t).then(a.prim.cmp(&b.prim)));
     let mut tr = Rgb::ONE;
@@ -313,6 +341,7 @@ fn end_plane(scene: &Scene, next: Option<u32>, end: ShadowEnd, d: Vec3) -> Optio
     match (next, end) {
         (Some(prim), _) | (None, ShadowEnd::Surface(prim)) => Some(scene.geometry.normal(prim)),
         (None, ShadowEnd::Distance(dist)) if dist.is_finite() => Some(d),
+        (None, ShadowEnd::Point { .. }) => Some(d),
         (None, ShadowEnd::Distance(_)) => None,
     }
 }
@@ -334,6 +363,7 @@ pub fn walk_one_by_one<S: ShadowSegments>(
     let mut start = origin.into();
     let target = match end {
         ShadowEnd::Distance(dist) => dist.is_finite().then(|| start.o + d * dist),
+        ShadowEnd::Point { at, .. } => Some(at),
         ShadowEnd::Surface(_) => None,
     };
     let mut tr = Rgb::ONE;
@@ -343,8 +373,8 @@ pub fn walk_one_by_one<S: ShadowSegments>(
         let ray = Ray::new(o, d);
         let surface_end = matches!(end, ShadowEnd::Surface(_));
         let remaining = match end {
-            ShadowEnd::Distance(dist) if i == 0 => dist,
-            ShadowEnd::Distance(_) => match target {
+            ShadowEnd::Distance(dist) | ShadowEnd::Point { dist, .. } if i == 0 => dist,
+            ShadowEnd::Distance(_) | ShadowEnd::Point { .. } => match target {
                 Some(t) => {
                     let r = (t - o).dot(d);
                     if r <= 0.0 {
@@ -382,7 +412,11 @@ pub fn walk_one_by_one<S: ShadowSegments>(
             return tr;
         };
         if scene.is_opaque(h.prim) {
-            return Rgb::ZERO;
+            return match end {
+                // The surface the lamp lies on, met at the lamp.
+                ShadowEnd::Point { at, .. } if scene.geometry.plane_holds(h.prim, at) => tr,
+                _ => Rgb::ZERO,
+            };
         }
         // The roulette before the traversal past this null interface.
         // Towards a lamp it is played here, before the next origin and the
@@ -687,10 +721,16 @@ fn shadow_start(
         Some(h) => scene.spawn(h, ls.d, medium),
         None => RayStart::from(p),
     };
-    let end = match ls.prim {
-        Some(prim) => ShadowEnd::Surface(prim),
-        None if ls.dist.is_finite() => ShadowEnd::Distance(ls.dist - (start.o - p).dot(ls.d)),
-        None => ShadowEnd::Distance(f32::INFINITY),
+    let end = match (ls.prim, ls.point) {
+        (Some(prim), _) => ShadowEnd::Surface(prim),
+        (None, Some(at)) => ShadowEnd::Point {
+            dist: ls.dist - (start.o - p).dot(ls.d),
+            at,
+        },
+        (None, None) if ls.dist.is_finite() => {
+            ShadowEnd::Distance(ls.dist - (start.o - p).dot(ls.d))
+        }
+        (None, None) => ShadowEnd::Distance(f32::INFINITY),
     };
     (start, end)
 }
