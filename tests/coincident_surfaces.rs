@@ -356,3 +356,121 @@ fn a_point_light_on_a_floor_is_not_shadowed_by_it() {
         }
     }
 }
+
+/// A diffuse floor (albedo 0.5) at y = 0, 6 across.
+const FLOOR: &str = r#"
+[materials.white]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = { type = "quad", corner = [-3.0, 0.0, 3.0], u = [6.0, 0.0, 0.0], v = [0.0, 0.0, -6.0] }
+material = "white"
+"#;
+
+/// A one-sided lamp (radiance 1) lying on a diffuse floor, listed after or
+/// before it, in the flat and the tree layout; an orthographic camera looks
+/// down at the lamp from above, seeing nothing else. `nee_mis` as given.
+fn lamp_on_floor_quad(lamp_first: bool, bvh: bool, nee_mis: &str) -> String {
+    let floor = FLOOR;
+    let lamp = r#"
+[[meshes]]
+shape = { type = "quad", corner = [-0.5, 0.0, 0.5], u = [1.0, 0.0, 0.0], v = [0.0, 0.0, -1.0] }
+material = "lamp"
+"#;
+    let (a, b) = if lamp_first {
+        (lamp, floor)
+    } else {
+        (floor, lamp)
+    };
+    format!(
+        r#"
+[render]
+width = 8
+height = 8
+spp = 4
+max_depth = 1
+nee_mis = "{nee_mis}"
+[camera]
+type = "orthographic"
+from = [0.0, 5.0, 0.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+width = 0.5
+[materials.lamp]
+type = "emissive"
+radiance = 1.0
+albedo = 0.5
+two_sided = false
+{a}{b}{sphere}
+"#,
+        sphere = if bvh { FAR_SPHERE } else { "" }
+    )
+}
+
+/// Hostile round 13b (2026-12-25): an area light coplanar with an opaque
+/// surface (a lamp on a floor, flush with a ceiling) was seen by camera
+/// and reflected rays only if listed first, while next-event estimation
+/// always reached it: listed after the floor it read 0, and the two MIS
+/// modes disagreed by 1.3-2% in the room around it. The emitter now
+/// outranks the coincident opaque surface: the lamp reads its radiance, 1,
+/// in every pixel, in either order and layout and under both MIS modes.
+#[test]
+fn a_lamp_lying_on_a_floor_is_seen_in_either_order_and_layout() {
+    for bvh in [false, true] {
+        for lamp_first in [true, false] {
+            for nee_mis in ["direction", "null-scattering"] {
+                let text = lamp_on_floor_quad(lamp_first, bvh, nee_mis);
+                let (scene, out) = common::render_str(&text, &Overrides::default());
+                assert_eq!(scene.geometry.layout(), layout_of(bvh));
+                for p in &out.image.mean {
+                    assert!(
+                        (p[0] - 1.0).abs() < 1e-6,
+                        "bvh {bvh}, lamp first {lamp_first}, {nee_mis}: pixel {p:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// A camera at height `h` over a floor, looking up 7 degrees under an
+/// environment light.
+fn camera_over_floor(h: f64) -> String {
+    format!(
+        r#"
+[render]
+width = 8
+height = 8
+spp = 4
+[camera]
+from = [0.2, {h}, 0.5]
+at = [0.2, 0.12, -0.5]
+fov = 60
+{FLOOR}[[lights]]
+type = "environment"
+radiance = 1.0
+"#
+    )
+}
+
+/// Hostile round 13b (2026-12-25): a camera exactly on a floor saw the sky
+/// below it (the image read 1.000 for 0.848), and one on a fog box's face
+/// looking out read 0.005 for 0.468 whatever `camera.medium` said: rays
+/// starting in a surface never meet it. Such a camera is refused, naming
+/// `camera.from`; 1e-4 above the floor it loads.
+#[test]
+fn a_camera_on_a_surface_is_refused() {
+    let err = voltrace::scene::build::from_str(
+        &camera_over_floor(0.0),
+        std::path::Path::new("."),
+        std::path::Path::new("cam.toml"),
+        &Overrides::default(),
+    )
+    .expect_err("a camera on the floor")
+    .to_string();
+    assert!(
+        err.contains("camera.from") && err.contains("lies on a surface"),
+        "{err}"
+    );
+    common::scene_from_str(&camera_over_floor(1e-4), &Overrides::default());
+}

@@ -98,6 +98,15 @@ pub struct Hit {
 /// still merged with the surface under it.
 pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 22) as f32;
 
+/// The kinds of triangle a closest-hit query ranks at coincident hits
+/// ([`Closest`]): an emitter, another opaque triangle, one rays pass
+/// through.
+pub(crate) const EMITTER: u8 = 0;
+/// See [`EMITTER`].
+pub(crate) const OPAQUE: u8 = 1;
+/// See [`EMITTER`].
+pub(crate) const PASSES: u8 = 2;
+
 /// The bookkeeping of a closest-hit query that lets an opaque surface win
 /// over a pass-through one (a medium boundary, an invisible mesh) hit at
 /// the same place: a fog box resting on a floor, a room-sized medium box
@@ -109,17 +118,27 @@ pub const COINCIDENT_BOUND: f32 = 1.0 / (1u32 << 22) as f32;
 ///
 /// The rule: the closest hit, unless it passes through and an opaque hit
 /// lies within `room(t) = (|o + t d|_inf + t) COINCIDENT_BOUND` beyond it; then
-/// the closest such opaque hit. Kept as the minimum of a key, `t` for an
-/// opaque hit and `t + room(t)` for a pass-through one (ties to the opaque
-/// one, then to the first offered: the flat layout's list order), which
-/// orders every pair as the rule does, so the answer does not depend on the
-/// order hits are found in; the search's limit is the best key.
+/// the closest such opaque hit. Likewise an emitter (an area light's
+/// triangle) within `room` beyond an opaque hit outranks it: a lamp lying on
+/// a floor or flush with a ceiling, which next-event estimation reaches
+/// (its shadow rays stop short of the lamp's plane, so the floor in that
+/// plane never occludes it), is what camera and reflected rays see too
+/// (hostile round 13b: the lamp listed after the floor was invisible, and
+/// the two MIS modes disagreed by 1.3-2%). Kept as the minimum of a key,
+/// `t - room(t)` for an emitter, `t` for another opaque hit and `t +
+/// room(t)` for a pass-through one (ties to the lower kind, then to the
+/// first offered: the flat layout's list order), which orders every pair as
+/// the rule does, so the answer does not depend on the order hits are found
+/// in; the search's limit is `room` beyond the best key.
 pub(crate) struct Closest {
     /// The best hit so far (`prim` = `u32::MAX` while there is none).
     best: Hit,
     /// Its key: infinite while there is none.
     key: f32,
-    passes: bool,
+    kind: u8,
+    /// Where a hit can still win: `room` beyond `key` (an emitter's key is
+    /// its `t - room`).
+    limit: f32,
     o: Vec3,
     d: Vec3,
     t_max: f32,
@@ -136,29 +155,39 @@ impl Closest {
                 b2: 0.0,
             },
             key: f32::INFINITY,
-            passes: false,
+            kind: OPAQUE,
+            limit: f32::INFINITY,
             o: ray.o,
             d: ray.d,
             t_max,
         }
     }
 
-    /// Records a hit found below the last limit returned (or `t_max`); the
-    /// limit for the rest of the search.
+    /// Records a hit of `kind` ([`EMITTER`], [`OPAQUE`], [`PASSES`]) found
+    /// below the last limit returned (or `t_max`); the limit for the rest of
+    /// the search.
     #[inline(always)]
-    pub(crate) fn offer(&mut self, hit: Hit, passes: bool) -> f32 {
-        let key = if passes {
-            let p = self.o + hit.t * self.d;
-            hit.t + (p.abs().max_element() + hit.t) * COINCIDENT_BOUND
-        } else {
+    pub(crate) fn offer(&mut self, hit: Hit, kind: u8) -> f32 {
+        let key = if kind == OPAQUE {
             hit.t
+        } else {
+            let p = self.o + hit.t * self.d;
+            let room = (p.abs().max_element() + hit.t) * COINCIDENT_BOUND;
+            if kind == PASSES {
+                hit.t + room
+            } else {
+                hit.t - room
+            }
         };
-        if key < self.key || (key == self.key && self.passes && !passes) {
+        if key < self.key || (key == self.key && kind < self.kind) {
             self.best = hit;
             self.key = key;
-            self.passes = passes;
+            self.kind = kind;
+            // An emitter can still win up to `room` beyond the best key.
+            let p = self.o + key * self.d;
+            self.limit = key + (p.abs().max_element() + key) * COINCIDENT_BOUND;
         }
-        self.key.min(self.t_max)
+        self.limit.min(self.t_max)
     }
 
     /// The hit the rule chooses.
@@ -224,11 +253,13 @@ pub struct Accel {
     planes: Vec<TrianglePlane>,
     /// Original index of each triangle of `planes`.
     prims: Vec<u32>,
-    /// Per triangle of `planes`: whether rays pass through it (a `null`
-    /// surface: a medium boundary or an invisible mesh), which an opaque
-    /// triangle hit at the same place outranks ([`Accel::intersect`]). All
-    /// false until [`Accel::set_pass_through`].
-    pass_through: Vec<bool>,
+    /// Per triangle of `planes`: its kind at coincident hits ([`Closest`]):
+    /// [`PASSES`] for a `null` surface (a medium boundary or an invisible
+    /// mesh), which an opaque triangle hit at the same place outranks,
+    /// [`EMITTER`] for an area light's, which outranks other opaque ones
+    /// ([`Accel::intersect`]). All [`OPAQUE`] until
+    /// [`Accel::set_pass_through`] and [`Accel::set_emitters`].
+    kind: Vec<u8>,
     /// Number of triangles given (including degenerate ones).
     len: usize,
 }
@@ -684,7 +715,7 @@ impl Accel {
             return Self {
                 search: Search::Flat(TrianglePack::pack(&in_order, &planes)),
                 tris: Vec::new(),
-                pass_through: vec![false; planes.len()],
+                kind: vec![OPAQUE; planes.len()],
                 planes,
                 prims: kept_ids,
                 len: triangles.len(),
@@ -714,7 +745,7 @@ impl Accel {
             search: Search::Tree(bvh),
             tris,
             planes,
-            pass_through: vec![false; prims.len()],
+            kind: vec![OPAQUE; prims.len()],
             prims,
             len: triangles.len(),
         }
@@ -724,9 +755,28 @@ impl Accel {
     /// index in the list the accelerator was built from): at coincident hits
     /// the closest-hit query prefers the others ([`Accel::intersect`]).
     pub fn set_pass_through(&mut self, passes: impl Fn(u32) -> bool) {
-        self.pass_through = self.prims.iter().map(|&p| passes(p)).collect();
+        self.set_kinds(PASSES, passes);
+    }
+
+    /// Marks the triangles of area lights (`emits(prim)` as for
+    /// [`Accel::set_pass_through`]): at coincident hits the closest-hit
+    /// query prefers them to other opaque triangles ([`Closest`]).
+    pub fn set_emitters(&mut self, emits: impl Fn(u32) -> bool) {
+        self.set_kinds(EMITTER, emits);
+    }
+
+    /// Gives the triangles `which` marks `kind`, the others [`OPAQUE`]
+    /// unless they already have the other kind.
+    fn set_kinds(&mut self, kind: u8, which: impl Fn(u32) -> bool) {
+        for (k, &p) in self.kind.iter_mut().zip(&self.prims) {
+            if which(p) {
+                *k = kind;
+            } else if *k == kind {
+                *k = OPAQUE;
+            }
+        }
         if let Search::Flat(packs) = &mut self.search {
-            TrianglePack::set_pass_through(packs, &self.pass_through);
+            TrianglePack::set_kinds(packs, &self.kind);
         }
     }
 
@@ -788,7 +838,7 @@ impl Accel {
                         b1,
                         b2,
                     };
-                    best_t = closest.offer(hit, self.pass_through[id]);
+                    best_t = closest.offer(hit, self.kind[id]);
                 }
             }
         );
@@ -892,7 +942,7 @@ impl Accel {
                     b1,
                     b2,
                 };
-                limit = closest.offer(hit, passes(i as u32));
+                limit = closest.offer(hit, if passes(i as u32) { PASSES } else { OPAQUE });
             }
         }
         closest.finish()

@@ -260,6 +260,15 @@ impl Geometry {
             .set_pass_through(|prim| passes.get(mesh_of[prim as usize] as usize) == Some(&true));
     }
 
+    /// Marks the meshes (`emits[mesh]`) that are area lights: at coincident
+    /// hits a closest-hit query prefers them to other opaque surfaces (a
+    /// lamp lying on a floor; `accel::Closest`).
+    pub fn set_emitters(&mut self, emits: &[bool]) {
+        let mesh_of = &self.mesh_of;
+        self.accel
+            .set_emitters(|prim| emits.get(mesh_of[prim as usize] as usize) == Some(&true));
+    }
+
     /// Whether the crossings of triangles `a` at `t_a` and then `b` at
     /// `t_b >= t_a` of the ray from `o` along unit `d`, with no crossing
     /// between, are one passage through a surface: the same mesh, and

@@ -17,7 +17,7 @@ use crate::integrator::{
 };
 use crate::light::{AreaLight, Light};
 use crate::material::Material;
-use crate::math::{Ray, Rgb, Vec3};
+use crate::math::{DVec3, Ray, Rgb, Vec3};
 use crate::medium::Medium;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -826,6 +826,12 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
             lights.push(Light::Area(a));
         }
     }
+    geometry.set_emitters(
+        &surfaces
+            .iter()
+            .map(|s| s.light.is_some())
+            .collect::<Vec<_>>(),
+    );
     let mut environments = 0;
     for (i, l) in desc.lights.iter().enumerate() {
         let key = format!("lights[{i}]");
@@ -904,6 +910,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         warnings: Vec::new(),
     };
     scene.surface_starts = super::offsets::surface_starts(&super::offsets::origin_offsets(&scene));
+    check_camera_off_surfaces(&scene)?;
     check_camera_medium(&scene)?;
     check_null_scattering(&scene)?;
     Ok(scene)
@@ -1019,6 +1026,47 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
 /// Checks that the camera's declared medium agrees with the medium
 /// boundaries around it: rays cast from the eye that first meet a medium
 /// interface tell which medium the eye is in.
+/// Refuses a perspective camera whose eye lies on a triangle (in its plane to
+/// within the rounding of the coordinates, [`crate::geometry::Geometry::plane_holds`],
+/// and within it): its rays start in the surface, where the crossing at
+/// distance 0 is never found, so it sees through an opaque surface and is
+/// taken through a medium it is leaving (hostile round 13b: a camera on a
+/// floor saw the sky below it, 1.000 for 0.848; one on a fog box's face,
+/// looking out, read 0.005 for 0.468, whatever `camera.medium` said).
+fn check_camera_off_surfaces(scene: &Scene) -> Result<(), KeyError> {
+    let cam = &scene.camera;
+    if !matches!(cam.projection, Projection::Perspective { .. }) {
+        return Ok(());
+    }
+    let eye = cam.position;
+    let g = &scene.geometry;
+    for prim in 0..g.triangle_count() {
+        if !g.plane_holds(prim, eye) {
+            continue;
+        }
+        let [a, b, c] = g.triangle(prim).map(|v| v.as_dvec3());
+        let q = eye.as_dvec3();
+        let n = (b - a).cross(c - a);
+        let n2 = n.length_squared();
+        let bary = |u: DVec3, v: DVec3| n.dot((v - u).cross(q - u)) / n2;
+        let tol = -1e-6;
+        if bary(a, b) >= tol && bary(b, c) >= tol && bary(c, a) >= tol {
+            let mesh = g.mesh_of(prim);
+            return Err(KeyError::new(
+                "camera.from",
+                format!("[{}, {}, {}]", eye.x, eye.y, eye.z),
+                format!(
+                    "the camera lies on a surface of {} (within the rounding of its \
+                     coordinates): its rays would start inside the surface and see through it, \
+                     or miss the medium boundary it lies on; move the camera off the surface",
+                    scene.surfaces[mesh as usize].name
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
 fn check_camera_medium(scene: &Scene) -> Result<(), KeyError> {
     let cam = &scene.camera;
     // A perspective camera's rays start at the eye; an orthographic one's

@@ -39,7 +39,8 @@ use glam::Vec3;
 use wide::{CmpGt, CmpLt, f32x8};
 
 use super::{
-    Accel, Closest, Crossing, CrossingList, Crossings, Hit, Shear, TrianglePlane, TriangleSoa,
+    Accel, Closest, Crossing, CrossingList, Crossings, EMITTER, Hit, OPAQUE, PASSES, Shear,
+    TrianglePlane, TriangleSoa,
 };
 use crate::math::Ray;
 
@@ -71,6 +72,9 @@ pub(super) struct TrianglePack {
     /// Bit `l` is set iff rays pass through lane `l`'s triangle
     /// ([`Accel::set_pass_through`]).
     pass_through: u32,
+    /// Bit `l` is set iff lane `l`'s triangle is an area light's
+    /// ([`Accel::set_emitters`]).
+    emits: u32,
 }
 
 impl TrianglePack {
@@ -112,19 +116,36 @@ impl TrianglePack {
                     lanes: (1u32 << chunk.len()) - 1,
                     cullable,
                     pass_through: 0,
+                    emits: 0,
                 }
             })
             .collect()
     }
 
-    /// Sets the packs' pass-through bits from one flag per triangle, in the
-    /// packs' order.
-    pub(super) fn set_pass_through(packs: &mut [Self], flags: &[bool]) {
-        for (pack, flags) in packs.iter_mut().zip(flags.chunks(LANES)) {
-            pack.pass_through = flags
-                .iter()
-                .enumerate()
-                .fold(0, |bits, (l, &f)| bits | (u32::from(f) << l));
+    /// Sets the packs' pass-through and emitter bits from one kind per
+    /// triangle ([`super::Closest`]), in the packs' order.
+    pub(super) fn set_kinds(packs: &mut [Self], kinds: &[u8]) {
+        for (pack, kinds) in packs.iter_mut().zip(kinds.chunks(LANES)) {
+            let bits = |kind: u8| {
+                kinds
+                    .iter()
+                    .enumerate()
+                    .fold(0, |bits, (l, &k)| bits | (u32::from(k == kind) << l))
+            };
+            pack.pass_through = bits(PASSES);
+            pack.emits = bits(EMITTER);
+        }
+    }
+
+    /// The kind of lane `l`'s triangle ([`super::Closest`]).
+    #[inline(always)]
+    fn kind(&self, l: usize) -> u8 {
+        if self.pass_through & (1 << l) != 0 {
+            PASSES
+        } else if self.emits & (1 << l) != 0 {
+            EMITTER
+        } else {
+            OPAQUE
         }
     }
 
@@ -360,8 +381,8 @@ impl Accel {
     }
 
     /// Every hit of the packs in `(t_min, limit)`, in list order, passed to
-    /// `on_hit(passes, prim, (t, b1, b2))` (`passes`: the triangle is marked
-    /// pass-through; `prim` its index in the scene's list), which gives the `limit`
+    /// `on_hit(kind, prim, (t, b1, b2))` (`kind`: the triangle's at
+    /// coincident hits, [`Closest`]; `prim` its index in the scene's list), which gives the `limit`
     /// for the rest (the closest-hit query shrinks it) or stops the search.
     #[inline(always)]
     fn flat_hits<B>(
@@ -370,7 +391,7 @@ impl Accel {
         ray: &Ray,
         t_min: f32,
         mut limit: f32,
-        mut on_hit: impl FnMut(bool, u32, (f32, f32, f32)) -> ControlFlow<B, f32>,
+        mut on_hit: impl FnMut(u8, u32, (f32, f32, f32)) -> ControlFlow<B, f32>,
     ) -> ControlFlow<B> {
         // The cull uses the first limit (a later, smaller one is applied by
         // the plane distance); the shear (two divisions) waits for a pack
@@ -390,8 +411,7 @@ impl Accel {
             let edges = PackEdges::new(wide, pack, ahead);
             for l in lanes_of(edges.inside | edges.on_edge) {
                 if let Some(hit) = self.lane_hit(shear, pack, &edges, p, l, t_min, limit) {
-                    let passes = pack.pass_through & (1 << l) != 0;
-                    limit = on_hit(passes, self.prims[p * LANES + l], hit)?;
+                    limit = on_hit(pack.kind(l), self.prims[p * LANES + l], hit)?;
                 }
             }
         }
@@ -409,9 +429,9 @@ impl Accel {
         t_max: f32,
     ) -> Option<Hit> {
         let mut closest = Closest::new(ray, t_max);
-        let _ = self.flat_hits::<()>(packs, ray, t_min, t_max, |passes, prim, (t, b1, b2)| {
+        let _ = self.flat_hits::<()>(packs, ray, t_min, t_max, |kind, prim, (t, b1, b2)| {
             let hit = Hit { t, prim, b1, b2 };
-            ControlFlow::Continue(closest.offer(hit, passes))
+            ControlFlow::Continue(closest.offer(hit, kind))
         });
         closest.finish()
     }
