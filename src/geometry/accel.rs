@@ -136,9 +136,11 @@ pub(crate) struct Closest {
     /// Its key: infinite while there is none.
     key: f32,
     kind: u8,
-    /// Where a hit can still win: `room` beyond `key` (an emitter's key is
-    /// its `t - room`).
+    /// Where a hit can still win: at least `room` beyond `key` (an
+    /// emitter's key is its `t - room`).
     limit: f32,
+    /// `|o|_inf` of the ray.
+    o_inf: f32,
     o: Vec3,
     d: Vec3,
     t_max: f32,
@@ -157,6 +159,7 @@ impl Closest {
             key: f32::INFINITY,
             kind: OPAQUE,
             limit: f32::INFINITY,
+            o_inf: ray.o.abs().max_element(),
             o: ray.o,
             d: ray.d,
             t_max,
@@ -183,9 +186,10 @@ impl Closest {
             self.best = hit;
             self.key = key;
             self.kind = kind;
-            // An emitter can still win up to `room` beyond the best key.
-            let p = self.o + key * self.d;
-            self.limit = key + (p.abs().max_element() + key) * COINCIDENT_BOUND;
+            // An emitter can still win up to `room` beyond the best key:
+            // bounded by `(|o|_inf + 2 key) COINCIDENT_BOUND` (`|d| = 1`),
+            // which offers a few more hits to be ranked by their keys.
+            self.limit = key + (self.o_inf + 2.0 * key) * COINCIDENT_BOUND;
         }
         self.limit.min(self.t_max)
     }

@@ -268,16 +268,20 @@ fn walk_gathered<S: ShadowSegments>(
         Crossings::Blocked => return Some(Rgb::ZERO),
         Crossings::Overflow => return None,
     };
-    // The opaque surfaces the lamp lies on, passed over above, are not
-    // interfaces either.
-    let mut kept = 0;
-    for i in 0..n {
-        if !scene.is_opaque(buf[i].prim) {
-            buf[kept] = buf[i];
-            kept += 1;
+    // The opaque surfaces a point light lies on, passed over above, are
+    // not interfaces either.
+    let n = if matches!(end, ShadowEnd::Point { .. }) {
+        let mut kept = 0;
+        for i in 0..n {
+            if !scene.is_opaque(buf[i].prim) {
+                buf[kept] = buf[i];
+                kept += 1;
+            }
         }
-    }
-    let n = kept;
+        kept
+    } else {
+        n
+    };
     let crossings = &mut buf[..n];
     crossings.sort_unstable_by(|a, b| a.t.total_cmp(&b.t).then(a.prim.cmp(&b.prim)));
     let mut tr = Rgb::ONE;
