@@ -151,3 +151,33 @@ material = "e"
         light.area
     );
 }
+
+/// Hostile round 13b: an emissive triangle with legs of 1e-12 (area 5e-25)
+/// was dropped as having "zero area" (the f32 cross product's squared
+/// components underflow), and legs of 1e-11 lost 1% of their light. Its area
+/// is now the f64 one: the light exists and its area is 5e-25.
+#[test]
+fn a_tiny_emitter_keeps_its_area() {
+    let text = r#"
+[render]
+width = 4
+height = 4
+spp = 1
+[camera]
+from = [0.0, 3.0, 0.0]
+at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+[materials.e]
+type = "emissive"
+radiance = 4e24
+[[meshes]]
+shape = { type = "quad", corner = [0.0, 1.5, 0.0], u = [1e-12, 0.0, 0.0], v = [0.0, 0.0, -1e-12] }
+material = "e"
+"#;
+    let scene = common::scene_from_str(text, &Overrides::default());
+    let Some(voltrace::light::Light::Area(light)) = scene.lights.first() else {
+        panic!("the tiny quad is an area light");
+    };
+    let rel = (light.area as f64 - 1e-24).abs() / 1e-24;
+    assert!(rel < 1e-6, "area {}", light.area);
+}

@@ -618,7 +618,9 @@ fn shape_mesh(key: &str, s: &ShapeDesc) -> Result<Mesh, KeyError> {
             let c = vec3(&format!("{key}.corner"), *corner)?;
             let eu = vec3(&format!("{key}.u"), *u)?;
             let ev = vec3(&format!("{key}.v"), *v)?;
-            if eu.cross(ev).length_squared() == 0.0 {
+            // In f64: the f32 squared length of a tiny quad's cross product
+            // underflows (legs of 1e-12 read as parallel; round 13b).
+            if eu.as_dvec3().cross(ev.as_dvec3()).length_squared() == 0.0 {
                 return Err(KeyError::new(
                     format!("{key}.v"),
                     "",
