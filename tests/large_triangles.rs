@@ -99,15 +99,9 @@ fn rays_through_a_large_null_quad_are_not_shifted() {
     }
 }
 
-/// Hostile round 13 (2026-12-25): an emissive strip 2 long and 2e-6 wide,
-/// rotated (a sliver quad: its triangles' edges nearly parallel). Its area,
-/// and so the power next-event estimation gives it, came from the f32 cross
-/// product of the edges, which cancels: 1.8% low, and the floor under it
-/// read 1.7-1.9% dark (z -8). The light's area is now the f64 area of the
-/// triangles as loaded.
-#[test]
-fn a_sliver_emitter_has_the_area_of_its_triangles() {
-    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+/// A scene whose only light is an emissive quad `corner`, `u`, `v` (in
+/// the scene file's syntax), seen from above; the built scene.
+fn lone_emitter(corner: &str, u: &str, v: &str) -> voltrace::scene::Scene {
     let text = format!(
         r#"
 [render]
@@ -122,17 +116,27 @@ up = [0.0, 0.0, -1.0]
 type = "emissive"
 radiance = 1.0
 [[meshes]]
-shape = {{ type = "quad", corner = [{x0}, 0.5, {z0}], u = [{ux}, 0.0, {uz}], v = [{vx}, 0.0, {vz}] }}
+shape = {{ type = "quad", corner = {corner}, u = {u}, v = {v} }}
 material = "e"
-"#,
-        x0 = -c,
-        z0 = s,
-        ux = 2.0 * c,
-        uz = -2.0 * s,
-        vx = 2e-6 * s,
-        vz = 2e-6 * c,
+"#
     );
-    let scene = common::scene_from_str(&text, &Overrides::default());
+    common::scene_from_str(&text, &Overrides::default())
+}
+
+/// Hostile round 13b (2026-12-25): an emissive strip 2 long and 2e-6 wide,
+/// rotated (a sliver quad: its triangles' edges nearly parallel). Its area,
+/// and so the power next-event estimation gives it, came from the f32 cross
+/// product of the edges, which cancels: 1.8% low, and the floor under it
+/// read 1.7-1.9% dark (z -8). The light's area is now the f64 area of the
+/// triangles as loaded.
+#[test]
+fn a_sliver_emitter_has_the_area_of_its_triangles() {
+    let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+    let scene = lone_emitter(
+        &format!("[{}, 0.5, {}]", -c, s),
+        &format!("[{}, 0.0, {}]", 2.0 * c, -2.0 * s),
+        &format!("[{}, 0.0, {}]", 2e-6 * s, 2e-6 * c),
+    );
     let voltrace::light::Light::Area(light) = &scene.lights[0] else {
         panic!("the strip is an area light");
     };
@@ -158,23 +162,7 @@ material = "e"
 /// is now the f64 one: the light exists and its area is 5e-25.
 #[test]
 fn a_tiny_emitter_keeps_its_area() {
-    let text = r#"
-[render]
-width = 4
-height = 4
-spp = 1
-[camera]
-from = [0.0, 3.0, 0.0]
-at = [0.0, 0.0, 0.0]
-up = [0.0, 0.0, -1.0]
-[materials.e]
-type = "emissive"
-radiance = 4e24
-[[meshes]]
-shape = { type = "quad", corner = [0.0, 1.5, 0.0], u = [1e-12, 0.0, 0.0], v = [0.0, 0.0, -1e-12] }
-material = "e"
-"#;
-    let scene = common::scene_from_str(text, &Overrides::default());
+    let scene = lone_emitter("[0.0, 1.5, 0.0]", "[1e-12, 0.0, 0.0]", "[0.0, 0.0, -1e-12]");
     let Some(voltrace::light::Light::Area(light)) = scene.lights.first() else {
         panic!("the tiny quad is an area light");
     };

@@ -24,7 +24,7 @@ pub enum ShadowEnd {
     /// [`crate::geometry::Geometry::plane_holds`]: a lamp placed on a table)
     /// does not occlude it: the segment meets that plane only at its end,
     /// where the hit's rounding put it before or after the end at random
-    /// (hostile round 13: a point light on a floor left 1 in 12 of the wall
+    /// (hostile round 13b: a point light on a floor left 1 in 12 of the wall
     /// pixels it lit black, the wall 2.2% dark, and in fog the marcher 32%).
     Point {
         /// Distance from the origin to the light, along the ray.
