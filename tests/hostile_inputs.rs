@@ -197,6 +197,42 @@ fn inside_out_cube() -> Vec<u8> {
         .into_bytes()
 }
 
+/// The unit cube followed by a second cube, scaled by `scale` about
+/// `centre` (each coordinate `centre + scale x`), wound inward if `inward`:
+/// a medium boundary of two pieces (hostile round 13b F7).
+fn cube_and_second_piece(centre: [f32; 3], scale: f32, inward: bool) -> Vec<u8> {
+    let text = std::fs::read_to_string(common::scenes_dir().join("meshes/unit_cube.obj")).unwrap();
+    let mut out = text.clone();
+    out.push_str("o second\n");
+    for l in text.lines() {
+        let w: Vec<&str> = l.split_whitespace().collect();
+        match w.first() {
+            Some(&"v") => {
+                let c: Vec<f32> = w[1..4].iter().map(|x| x.parse().unwrap()).collect();
+                out.push_str(&format!(
+                    "v {} {} {}\n",
+                    centre[0] + scale * c[0],
+                    centre[1] + scale * c[1],
+                    centre[2] + scale * c[2]
+                ));
+            }
+            Some(&"f") => {
+                let i: Vec<usize> = w[1..4]
+                    .iter()
+                    .map(|x| x.parse::<usize>().unwrap() + 8)
+                    .collect();
+                if inward {
+                    out.push_str(&format!("f {} {} {}\n", i[0], i[2], i[1]));
+                } else {
+                    out.push_str(&format!("f {} {} {}\n", i[0], i[1], i[2]));
+                }
+            }
+            _ => {}
+        }
+    }
+    out.into_bytes()
+}
+
 const CUBE_AS_FOG: Edit = Replace(
     "file = \"meshes/unit_cube.obj\"\nmaterial = \"white\"",
     "file = \"meshes/broken.obj\"\nmaterial = \"null\"\ninterior = \"fog\"",
@@ -890,6 +926,31 @@ fn cases() -> Vec<Case> {
                 "meshes[0].file = \"meshes/broken.obj\"",
                 "inside out",
                 "Reverse the winding",
+            ],
+        ),
+        with_file(
+            "medium boundary with a separate inside-out piece",
+            CUBE_AS_FOG,
+            "meshes/broken.obj",
+            cube_and_second_piece([1.5, 0.0, 0.0], 0.5, true),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "2 closed pieces",
+                "piece 2",
+                "faces inward",
+                "outside every outward-facing piece",
+            ],
+        ),
+        with_file(
+            "medium boundary with an outward piece inside another",
+            CUBE_AS_FOG,
+            "meshes/broken.obj",
+            cube_and_second_piece([0.0, 0.0, 0.0], 0.5, false),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "piece 2",
+                "faces outward but lies inside another piece",
+                "winding number there is 1",
             ],
         ),
         with_file(

@@ -296,3 +296,100 @@ radiance = 1.0
         "{split_one_by_one} of 20000 edge exits counted as two, one query at a time"
     );
 }
+
+/// OBJ text of the axis-aligned box `[lo, hi]`, its faces wound outward or
+/// inward, with vertex numbers starting after `first` earlier vertices.
+fn box_obj(lo: [f32; 3], hi: [f32; 3], inward: bool, first: usize) -> String {
+    let mut s = String::new();
+    for k in 0..8 {
+        let c = |a: usize| if k >> a & 1 == 1 { hi[a] } else { lo[a] };
+        s.push_str(&format!("v {} {} {}\n", c(0), c(1), c(2)));
+    }
+    // Corner k has bit a set when coordinate a is at `hi`.
+    let quads = [
+        [0, 2, 3, 1], // z = lo
+        [4, 5, 7, 6], // z = hi
+        [0, 1, 5, 4], // y = lo
+        [2, 6, 7, 3], // y = hi
+        [0, 4, 6, 2], // x = lo
+        [1, 3, 7, 5], // x = hi
+    ];
+    for q in quads {
+        let q = q.map(|i| i + 1 + first);
+        let (a, b) = if inward {
+            ([q[0], q[2], q[1]], [q[0], q[3], q[2]])
+        } else {
+            ([q[0], q[1], q[2]], [q[0], q[2], q[3]])
+        };
+        s.push_str(&format!(
+            "f {} {} {}\nf {} {} {}\n",
+            a[0], a[1], a[2], b[0], b[1], b[2]
+        ));
+    }
+    s
+}
+
+/// A medium boundary of several pieces in one OBJ (hostile round 13b F7):
+/// a hollow shell (an outward box holding an inward one) is a consistent
+/// boundary and renders its transmittance exactly; the same file with the
+/// inner box facing outward, or with a separate inward box beside it (whose
+/// summed volume is still positive, so the whole-mesh orientation test
+/// passed it), is refused at load.
+#[test]
+fn a_medium_boundary_of_several_pieces_must_nest_consistently() {
+    let dir = common::tmp_dir("nesting");
+    let outer = box_obj([0.0, -10.0, -10.0], [3.0, 10.0, 10.0], false, 0);
+    let scene = |obj: &str| {
+        std::fs::write(dir.join("pieces.obj"), obj).unwrap();
+        let text = two_media(
+            r#"
+[[meshes]]
+file = "pieces.obj"
+material = "null"
+interior = "a"
+"#,
+        )
+        .replace("corner = [3.0,", "corner = [4.0,");
+        build::from_str(&text, &dir, Path::new("pieces.toml"), &Overrides::default())
+    };
+    // The shell: the ray crosses 2 units of a (sigma_a 0.5) around a
+    // 1-unit cavity.
+    let shell = scene(&format!(
+        "{outer}{}",
+        box_obj([1.0, -5.0, -5.0], [2.0, 5.0, 5.0], true, 8)
+    ))
+    .unwrap_or_else(|e| panic!("{e}"));
+    let out = common::render(&shell);
+    assert_eq!(out.counters.medium_mismatches, 0);
+    assert_mean(&out, (-1.0f64).exp());
+    // The harness rejects the wrong transmittance (no cavity: exp(-1.5)).
+    assert!(!mean_within(&out, (-1.5f64).exp()));
+    let nested = scene(&format!(
+        "{outer}{}",
+        box_obj([1.0, -5.0, -5.0], [2.0, 5.0, 5.0], false, 8)
+    ))
+    .expect_err("an outward box inside another is refused")
+    .to_string();
+    assert!(
+        nested.contains("pieces.obj")
+            && nested.contains("faces outward but lies inside another piece"),
+        "{nested}"
+    );
+    let apart = scene(&format!(
+        "{outer}{}",
+        box_obj([3.5, -1.0, -1.0], [4.0, 1.0, 1.0], true, 8)
+    ))
+    .expect_err("a separate inside-out box is refused")
+    .to_string();
+    assert!(
+        apart.contains("faces inward (a cavity) but lies outside"),
+        "{apart}"
+    );
+    // Two separate outward boxes are consistent.
+    scene(&format!(
+        "{}{}",
+        box_obj([0.0, -10.0, -10.0], [1.0, 10.0, 10.0], false, 0),
+        box_obj([1.5, -10.0, -10.0], [2.5, 10.0, 10.0], false, 8)
+    ))
+    .unwrap_or_else(|e| panic!("{e}"));
+}

@@ -184,41 +184,13 @@ impl Mesh {
     /// Meaningful only for closed meshes ([`Mesh::is_closed`]); cubic scene
     /// units.
     pub fn signed_volume(&self) -> SignedVolume {
-        let mut lo = glam::DVec3::splat(f64::INFINITY);
-        let mut hi = glam::DVec3::splat(f64::NEG_INFINITY);
-        for p in &self.positions {
-            lo = lo.min(p.as_dvec3());
-            hi = hi.max(p.as_dvec3());
-        }
-        let r = 0.5 * (lo + hi);
-        let (mut volume, mut magnitude) = (0.0f64, 0.0f64);
-        for &[a, b, c] in &self.indices {
-            let [a, b, c] = [a, b, c].map(|i| self.positions[i as usize].as_dvec3() - r);
-            let term = a.dot(b.cross(c)) / 6.0;
-            volume += term;
-            magnitude += term.abs();
-        }
-        SignedVolume { volume, magnitude }
+        self.signed_volume_of(0..self.indices.len() as u32)
     }
 
-    /// Checks that the mesh is closed and consistently oriented.
-    ///
-    /// Positions are first welded exactly (bitwise equal coordinates, with
-    /// `-0.0 == 0.0`), so meshes whose triangles do not share indices (such as
-    /// OBJ files loaded with one index per corner) are handled. Then every
-    /// undirected edge must be used by exactly two triangles, once in each
-    /// direction. The error counts the boundary edges (used once),
-    /// non-manifold edges (used three or more times), inconsistently oriented
-    /// edges (used twice in the same direction) and degenerate triangles (two
-    /// corners welded together), and gives one example edge.
-    pub fn is_closed(&self) -> Result<(), String> {
-        if self.indices.is_empty() {
-            return Err(format!("mesh '{}' has no triangles", self.name));
-        }
-        self.validate()?;
-        // Weld by sorting (no hashing): each position's weld id is the
-        // smallest index of a position with the same key, so ids keep the
-        // order of first appearance.
+    /// Welded vertex ids: positions with bitwise-equal coordinates (and
+    /// `-0.0 == 0.0`) get the same id, the smallest index among them, so ids
+    /// keep the order of first appearance. Welded by sorting (no hashing).
+    fn weld_ids(&self) -> Vec<u32> {
         let key = |p: Vec3| {
             let z = |x: f32| if x == 0.0 { 0u32 } else { x.to_bits() };
             [z(p.x), z(p.y), z(p.z)]
@@ -238,7 +210,109 @@ impl Mesh {
                 ids[i as usize] = first;
             }
         }
-        drop(order);
+        ids
+    }
+
+    /// The connected pieces of the mesh: triangles joined through shared
+    /// (welded, [`Mesh::weld_ids`]) vertices. Each piece lists its triangle
+    /// indices in increasing order; pieces are ordered by their first
+    /// triangle. Indices must be valid ([`Mesh::validate`]).
+    pub fn components(&self) -> Vec<Vec<u32>> {
+        let ids = self.weld_ids();
+        // Union-find over welded vertex ids, with path halving.
+        let mut parent: Vec<u32> = (0..self.positions.len() as u32).collect();
+        fn find(parent: &mut [u32], mut x: u32) -> u32 {
+            while parent[x as usize] != x {
+                let up = parent[parent[x as usize] as usize];
+                parent[x as usize] = up;
+                x = up;
+            }
+            x
+        }
+        for tri in &self.indices {
+            let v = tri.map(|i| ids[i as usize]);
+            for k in 1..3 {
+                let (a, b) = (find(&mut parent, v[0]), find(&mut parent, v[k]));
+                if a != b {
+                    parent[a.max(b) as usize] = a.min(b);
+                }
+            }
+        }
+        let mut piece_of_root = vec![u32::MAX; self.positions.len()];
+        let mut pieces: Vec<Vec<u32>> = Vec::new();
+        for (t, tri) in self.indices.iter().enumerate() {
+            let root = find(&mut parent, ids[tri[0] as usize]) as usize;
+            if piece_of_root[root] == u32::MAX {
+                piece_of_root[root] = pieces.len() as u32;
+                pieces.push(Vec::new());
+            }
+            pieces[piece_of_root[root] as usize].push(t as u32);
+        }
+        pieces
+    }
+
+    /// The signed volume ([`Mesh::signed_volume`]) of the triangles `tris`
+    /// alone (a closed piece, [`Mesh::components`]), about the centre of the
+    /// whole mesh's bounding box.
+    pub fn signed_volume_of(&self, tris: impl IntoIterator<Item = u32>) -> SignedVolume {
+        let r = self.bounding_centre();
+        let (mut volume, mut magnitude) = (0.0f64, 0.0f64);
+        for t in tris {
+            let [a, b, c] =
+                self.indices[t as usize].map(|i| self.positions[i as usize].as_dvec3() - r);
+            let term = a.dot(b.cross(c)) / 6.0;
+            volume += term;
+            magnitude += term.abs();
+        }
+        SignedVolume { volume, magnitude }
+    }
+
+    /// The generalised winding number of the triangles `tris` at `p`: the sum
+    /// of their signed solid angles seen from `p`, over `4 pi` (Jacobson,
+    /// Kavan and Sorkine-Hornung 2013, "Robust inside-outside segmentation
+    /// using generalized winding numbers"; each solid angle by Van Oosterom
+    /// and Strackee 1983, in f64). For a closed, outward-facing piece it is 1
+    /// inside, 0 outside (-1 and 0 for an inward-facing one), and between on
+    /// the surface.
+    pub fn winding_number(&self, p: glam::DVec3, tris: impl IntoIterator<Item = u32>) -> f64 {
+        let mut omega = 0.0f64;
+        for t in tris {
+            let [a, b, c] =
+                self.indices[t as usize].map(|i| self.positions[i as usize].as_dvec3() - p);
+            let (la, lb, lc) = (a.length(), b.length(), c.length());
+            let num = a.dot(b.cross(c));
+            let den = la * lb * lc + a.dot(b) * lc + b.dot(c) * la + c.dot(a) * lb;
+            omega += 2.0 * num.atan2(den);
+        }
+        omega / (4.0 * std::f64::consts::PI)
+    }
+
+    fn bounding_centre(&self) -> glam::DVec3 {
+        let mut lo = glam::DVec3::splat(f64::INFINITY);
+        let mut hi = glam::DVec3::splat(f64::NEG_INFINITY);
+        for p in &self.positions {
+            lo = lo.min(p.as_dvec3());
+            hi = hi.max(p.as_dvec3());
+        }
+        0.5 * (lo + hi)
+    }
+
+    /// Checks that the mesh is closed and consistently oriented.
+    ///
+    /// Positions are first welded exactly (bitwise equal coordinates, with
+    /// `-0.0 == 0.0`), so meshes whose triangles do not share indices (such as
+    /// OBJ files loaded with one index per corner) are handled. Then every
+    /// undirected edge must be used by exactly two triangles, once in each
+    /// direction. The error counts the boundary edges (used once),
+    /// non-manifold edges (used three or more times), inconsistently oriented
+    /// edges (used twice in the same direction) and degenerate triangles (two
+    /// corners welded together), and gives one example edge.
+    pub fn is_closed(&self) -> Result<(), String> {
+        if self.indices.is_empty() {
+            return Err(format!("mesh '{}' has no triangles", self.name));
+        }
+        self.validate()?;
+        let ids = self.weld_ids();
         // Every directed edge as (lo, hi, forward = lo -> hi), sorted, so the
         // uses of one undirected edge are adjacent.
         let mut edges: Vec<(u32, u32, bool)> = Vec::with_capacity(3 * self.indices.len());

@@ -708,6 +708,88 @@ fn check_orientation(key: &str, m: &MeshDesc, mesh: &Mesh) -> Result<(), KeyErro
     ))
 }
 
+/// Largest `pieces x triangles` of a medium boundary for which
+/// [`check_nesting`] runs (each piece's test point is checked against every
+/// other triangle: about a second of load time at this size).
+const NESTING_CHECK_WORK: usize = 100_000_000;
+
+/// A medium boundary made of several closed pieces must bound its interior
+/// consistently: an outward-facing piece may not lie inside another piece
+/// (a hollow shell's inner surface must face inward), and an inward-facing
+/// piece (a cavity) must lie inside an outward-facing one; otherwise the
+/// medium a ray is in is wrong past that piece (hostile round 13b F7: a
+/// separate inside-out box passed [`check_orientation`], whose test is the
+/// summed volume, and only rays that reached it were flagged at run time).
+/// Tested with the other pieces' generalised winding number
+/// ([`Mesh::winding_number`]) at a point of each piece: it must be 0 for an
+/// outward-facing piece and 1 for an inward-facing one. Points where it is
+/// not near an integer (a piece touching another) are skipped; a piece none
+/// of whose test points is clear is not judged.
+fn check_nesting(key: &str, m: &MeshDesc, mesh: &Mesh) -> Result<(), KeyError> {
+    let pieces = mesh.components();
+    if pieces.len() < 2 || pieces.len().saturating_mul(mesh.indices.len()) > NESTING_CHECK_WORK {
+        return Ok(());
+    }
+    let mut piece_of = vec![0u32; mesh.indices.len()];
+    for (i, piece) in pieces.iter().enumerate() {
+        for &t in piece {
+            piece_of[t as usize] = i as u32;
+        }
+    }
+    const TEST_POINTS: usize = 16;
+    for (i, piece) in pieces.iter().enumerate() {
+        let v = mesh.signed_volume_of(piece.iter().copied());
+        if v.is_flat() {
+            continue;
+        }
+        let inward = v.volume < 0.0;
+        let others =
+            || (0..mesh.indices.len() as u32).filter(|&t| piece_of[t as usize] != i as u32);
+        let stride = piece.len().div_ceil(TEST_POINTS).max(1);
+        let found = piece.iter().step_by(stride).find_map(|&t| {
+            let [a, b, c] = mesh.indices[t as usize].map(|k| mesh.positions[k as usize].as_dvec3());
+            let w = mesh.winding_number((a + b + c) / 3.0, others());
+            ((w - w.round()).abs() < 0.1).then_some((w.round(), (a + b + c) / 3.0))
+        });
+        let Some((w, at)) = found else {
+            continue;
+        };
+        let expected = if inward { 1.0 } else { 0.0 };
+        if w == expected {
+            continue;
+        }
+        let (k, value) = match &m.file {
+            Some(f) => (format!("{key}.file"), format!("\"{f}\"")),
+            None => (format!("{key}.shape"), String::new()),
+        };
+        let what = if inward {
+            "faces inward (a cavity) but lies outside every outward-facing piece, so its \
+             interior medium would fill everything outside it; reverse its faces' winding"
+                .to_string()
+        } else {
+            format!(
+                "faces outward but lies inside another piece (the other pieces' winding \
+                 number there is {w}, not 0); a hollow shell's inner surface must face \
+                 inward (a cavity), and pieces may not overlap"
+            )
+        };
+        return Err(KeyError::new(
+            k,
+            value,
+            format!(
+                "this medium boundary is made of {} closed pieces, and piece {} ({} triangles, \
+                 enclosed volume {:.4e}, e.g. around {:?}) {what}",
+                pieces.len(),
+                i + 1,
+                piece.len(),
+                v.volume,
+                at.as_vec3().to_array()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// Builds the runtime scene. `dir` resolves relative paths.
 pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyError> {
     let settings = settings(desc, ov)?;
@@ -794,6 +876,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
                 )
             })?;
             check_orientation(&key, m, &mesh)?;
+            check_nesting(&key, m, &mesh)?;
         }
         surfaces.push(Surface {
             name: label,
