@@ -958,12 +958,17 @@ fn write_output(
 ) -> Result<String> {
     match &plan.kind {
         OutputKind::Exr { preview } => {
-            // The preview first: the EXR is the data, and its replacement
-            // is the last step, so a kill between the two leaves a new
-            // preview beside the old EXR at worst, never a new EXR beside an
-            // old preview that looks like its own (hostile round 8).
-            output::write_png_preview(preview, &out.image, exposure)?;
-            output::write_exr(&plan.path, &out.image, meta)?;
+            // Both written in full before either replaces anything, so a
+            // failed write (a full disk) leaves both old files (hostile
+            // round 14a F2). Then the preview first: the EXR is the data,
+            // and its replacement is the last step, so a kill between the
+            // two renames leaves a new preview beside the old EXR at worst,
+            // never a new EXR beside an old preview that looks like its own
+            // (hostile round 8).
+            let png = output::stage_png_preview(preview, &out.image, exposure)?;
+            let exr = output::stage_exr(&plan.path, &out.image, meta)?;
+            png.commit()?;
+            exr.commit()?;
             Ok(format!("{} and {}", plan.path.display(), preview.display()))
         }
         OutputKind::Png => {

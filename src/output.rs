@@ -177,6 +177,52 @@ pub fn write_atomic_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 ) -> Result<(), Error> {
+    stage_with(path, fill)?.commit()
+}
+
+/// A file written in full to its temporary name and flushed to disk
+/// ([`stage_with`]), not yet renamed over its destination: [`Staged::commit`]
+/// renames it; dropped uncommitted, the temporary file is removed. Staging
+/// every file of an output before committing any lets a failed write (a
+/// full disk, a size limit) leave all of them as they were (hostile round
+/// 14a F2: the new preview replaced the old one before the EXR's write
+/// failed).
+#[must_use = "a staged file is removed unless committed"]
+pub struct Staged {
+    tmp: PathBuf,
+    path: PathBuf,
+    committed: bool,
+}
+
+impl Staged {
+    /// Renames the temporary file over the destination.
+    pub fn commit(mut self) -> Result<(), Error> {
+        self.committed = true;
+        std::fs::rename(&self.tmp, &self.path).map_err(|source| {
+            let _ = std::fs::remove_file(&self.tmp);
+            Error::Io {
+                path: self.path.clone(),
+                source,
+            }
+        })
+    }
+}
+
+impl Drop for Staged {
+    fn drop(&mut self) {
+        if !self.committed {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+/// Writes the contents of `path` with `fill` to the temporary file
+/// `.<name>.tmp-<pid>` in its folder and flushes it to disk; the result is
+/// renamed into place by [`Staged::commit`].
+pub fn stage_with(
+    path: &Path,
+    fill: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
+) -> Result<Staged, Error> {
     let name = path
         .file_name()
         .ok_or_else(|| file_error(path, "not a file path"))?;
@@ -204,17 +250,22 @@ pub fn write_atomic_with(
         let mut f = BufWriter::with_capacity(1 << 20, file);
         fill(&mut f)?;
         let f = f.into_inner().map_err(|e| e.into_error())?;
-        f.sync_all()?;
-        drop(f);
-        std::fs::rename(&tmp, path)
+        f.sync_all()
     })();
-    result.map_err(|source| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::Io {
+    match result {
+        Ok(()) => Ok(Staged {
+            tmp,
             path: path.to_path_buf(),
-            source,
+            committed: false,
+        }),
+        Err(source) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(Error::Io {
+                path: path.to_path_buf(),
+                source,
+            })
         }
-    })
+    }
 }
 
 /// The folder a file path lives in (`.` for a bare name).
@@ -551,8 +602,13 @@ fn sort_header_attributes(bytes: &mut [u8]) -> Result<(), String> {
 /// attributes from `meta` (see [`attributes`]). Atomic: on any error an
 /// existing file at `path` is left untouched.
 pub fn write_exr(path: &Path, image: &Image, meta: &RenderMetadata) -> Result<(), Error> {
+    stage_exr(path, image, meta)?.commit()
+}
+
+/// [`write_exr`] up to the rename ([`Staged`]).
+pub fn stage_exr(path: &Path, image: &Image, meta: &RenderMetadata) -> Result<Staged, Error> {
     check_exr_input(image, meta).map_err(|m| file_error(path, m))?;
-    write_atomic_with(path, |w| {
+    stage_with(path, |w| {
         let (start, end) = write_exr_unsorted(image, meta, w)?;
         w.flush()?;
         sort_header_attributes_in(w.get_mut(), start, end)
@@ -727,8 +783,13 @@ pub fn encode_png(image: &Image, exposure: f32) -> Result<Vec<u8>, String> {
 /// is multiplied by `2^exposure` (exposure in stops), clamped to [0, 1]
 /// (NaN -> black), sRGB encoded and rounded. Atomic like [`write_exr`].
 pub fn write_png_preview(path: &Path, image: &Image, exposure: f32) -> Result<(), Error> {
+    stage_png_preview(path, image, exposure)?.commit()
+}
+
+/// [`write_png_preview`] up to the rename ([`Staged`]).
+pub fn stage_png_preview(path: &Path, image: &Image, exposure: f32) -> Result<Staged, Error> {
     let bytes = encode_png(image, exposure).map_err(|m| file_error(path, m))?;
-    write_atomic(path, &bytes)
+    stage_with(path, |w| w.write_all(&bytes))
 }
 
 #[cfg(test)]

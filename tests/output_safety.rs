@@ -219,3 +219,53 @@ fn absurd_thread_counts_are_capped() {
     );
     assert!(e.contains("capped at"), "{e}");
 }
+
+/// A render whose EXR cannot be written (here a file-size limit, as on a
+/// full disk) fails and leaves both the old EXR and its old PNG preview:
+/// both files are written in full before either is renamed into place
+/// (hostile round 14a F2: the new preview replaced the old one, then the
+/// EXR's write failed, leaving a preview of another image beside the EXR).
+#[cfg(unix)]
+#[test]
+fn a_failed_exr_write_leaves_the_old_preview_too() {
+    let d = tmp_dir("safety_staged");
+    let args = [
+        "render",
+        "--resolution",
+        "64,64",
+        "--spp",
+        "2",
+        "-q",
+        "--out",
+        "x.exr",
+    ];
+    run_ok(&d, &args);
+    let (exr, png) = (bytes(&d.join("x.exr")), bytes(&d.join("x.png")));
+    // The limit lies between the two files' sizes: the PNG's write would
+    // succeed, the EXR's fails.
+    assert!(
+        png.len() < 30 * 1024 && exr.len() > 40 * 1024,
+        "{} {}",
+        png.len(),
+        exr.len()
+    );
+    let bin = env!("CARGO_BIN_EXE_voltrace");
+    let out = std::process::Command::new("bash")
+        .current_dir(&d)
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 35; exec '{bin}' {} --seed 5",
+            args.join(" ")
+        ))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("x.exr"), "{err}");
+    assert_eq!(bytes(&d.join("x.exr")), exr);
+    assert_eq!(bytes(&d.join("x.png")), png, "the preview was replaced");
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(left.len(), 2, "temporary files left: {left:?}");
+}
