@@ -23,6 +23,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+/// `render.max_depth` when neither the file nor a flag gives a depth.
+pub const DEFAULT_MAX_DEPTH: u32 = 64;
+
 /// Command-line values that override the scene file. `None` keeps the file's.
 #[derive(Clone, Debug, Default)]
 pub struct Overrides {
@@ -282,16 +285,43 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
             r.seed as u64
         }
     };
-    let mut max_depth = match ov.max_depth {
-        Some(d) => d,
-        None => match r.max_depth {
-            DepthDesc::Count(n) => Some(count("render.max_depth", n, 0)?),
-            DepthDesc::Word(_) => None,
-        },
+    // `single_scattering` is `max_depth = 1` spelled differently: a flag of
+    // either kind overrides both keys of the file, and a contradiction
+    // within the file or within the flags is refused (hostile round 14c F2:
+    // the file's `single_scattering` silently beat `--max-depth 5`).
+    let file_depth = match &r.max_depth {
+        Some(DepthDesc::Count(n)) => Some(Some(count("render.max_depth", *n, 0)?)),
+        Some(DepthDesc::Word(_)) => Some(None),
+        None => None,
     };
-    if ov.single_scattering.unwrap_or(r.single_scattering) {
-        max_depth = Some(1);
+    let shown = |d: Option<u32>| d.map_or("\"unlimited\"".to_string(), |n| n.to_string());
+    let flag_single = ov.single_scattering == Some(true);
+    if flag_single && let Some(d) = ov.max_depth.filter(|d| *d != Some(1)) {
+        return Err(KeyError::new(
+            "--max-depth",
+            shown(d),
+            "contradicts --single-scattering (which is --max-depth 1): give one of them",
+        ));
     }
+    if r.single_scattering
+        && let Some(d) = file_depth.filter(|d| *d != Some(1))
+    {
+        return Err(KeyError::new(
+            "render.single_scattering",
+            "true",
+            format!(
+                "contradicts render.max_depth = {} (single scattering is max_depth = 1): \
+                 give one of them",
+                shown(d)
+            ),
+        ));
+    }
+    let max_depth = match (ov.max_depth, ov.single_scattering) {
+        (Some(d), _) => d,
+        (None, Some(true)) => Some(1),
+        (None, None) if r.single_scattering => Some(1),
+        (None, _) => file_depth.unwrap_or(Some(DEFAULT_MAX_DEPTH)),
+    };
     let rr_depth = count("render.rr_depth", r.rr_depth, 0)?;
     let integrator_name = ov.integrator.as_deref().unwrap_or(&r.integrator);
     let integrator = IntegratorKind::from_name(integrator_name).ok_or_else(|| {

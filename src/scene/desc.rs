@@ -80,8 +80,8 @@ pub struct RenderDesc {
     pub spp: i64,
     /// Seed of every per-sample random stream, >= 0.
     pub seed: i64,
-    /// Maximum number of real scattering events.
-    pub max_depth: DepthDesc,
+    /// Maximum number of real scattering events (64 when not given).
+    pub max_depth: Option<DepthDesc>,
     /// Number of scattering events after which Russian roulette starts.
     pub rr_depth: i64,
     /// `"volpath"`, `"path"` or `"raymarch"`.
@@ -120,7 +120,7 @@ impl Default for RenderDesc {
             height: 240,
             spp: 16,
             seed: 0,
-            max_depth: DepthDesc::Count(64),
+            max_depth: None,
             rr_depth: 5,
             integrator: "volpath".into(),
             single_scattering: false,
