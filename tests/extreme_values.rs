@@ -587,3 +587,51 @@ fn a_fog_filled_furnace_far_from_the_origin_has_no_non_finite_samples() {
         );
     }
 }
+
+/// A homogeneous medium around the camera with an extinction so small that
+/// its free flights overflow f32 (1e-38: the image read 0.49, 1e-40: 0.98,
+/// for a truth of 0, hostile round 14c F15) is refused, naming the medium;
+/// one at the limit renders the documented 0 (the environment's light never
+/// crosses an infinite medium).
+#[test]
+fn an_unbounded_medium_too_thin_for_f32_is_refused() {
+    let scene = |sigma: &str| {
+        format!(
+            r#"
+[render]
+width = 4
+height = 4
+spp = 16
+[camera]
+from = [0, 0, 0]
+at = [0, 0, -1]
+fov = 40
+medium = "air"
+[media.air]
+type = "homogeneous"
+sigma_s = {sigma}
+[[lights]]
+type = "environment"
+radiance = 1.0
+"#
+        )
+    };
+    for sigma in ["1e-38", "2e-38", "[0.5, 1e-20, 0.5]"] {
+        let e = voltrace::scene::build::from_str(
+            &scene(sigma),
+            &common::scenes_dir(),
+            std::path::Path::new("thin.toml"),
+            &Overrides::default(),
+        )
+        .map(|_| ())
+        .expect_err("a medium too thin for f32 around the camera loads");
+        let e = e.to_string();
+        assert!(
+            e.contains("media.air") && e.contains("camera.medium") && e.contains("vacuum"),
+            "{e}"
+        );
+    }
+    let (_, out) = common::render_str(&scene("1e-16"), &Overrides::default());
+    let (mean, _) = common::image_mean_and_se(&out.image, 0);
+    assert_eq!(mean, 0.0);
+}

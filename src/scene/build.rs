@@ -1028,7 +1028,58 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     check_camera_off_surfaces(&scene)?;
     check_camera_medium(&scene)?;
     check_null_scattering(&scene)?;
+    check_unbounded_media(&scene)?;
     Ok(scene)
+}
+
+/// Smallest non-zero extinction (1/scene-units) of a homogeneous medium that
+/// may fill unbounded space: its mean free path is then at most 1e16, and a
+/// free flight (at most `16.6` mean free paths, `-ln(2^-24)`) stays within
+/// [`crate::geometry::mesh::MAX_COORDINATE`] (1e18).
+pub const MIN_UNBOUNDED_SIGMA_T: f32 = 1e-16;
+
+/// A homogeneous medium that may fill unbounded space (the camera's, or the
+/// `exterior` of a mesh) with an extinction so small that its collisions
+/// fall beyond the coordinates `f32` geometry can handle is refused (hostile
+/// round 14c F15: `sigma_s` 1e-38 around the camera: the free flight
+/// overflowed to infinity and was counted as an escape to the environment,
+/// image 0.49 where the truth is 0, and 0.98 at 1e-40; the estimators
+/// disagreed with each other). Such a medium is a vacuum to every
+/// representable distance: give 0.
+fn check_unbounded_media(scene: &Scene) -> Result<(), KeyError> {
+    let mut unbounded: Vec<(u32, String)> = Vec::new();
+    if let Some(m) = scene.camera_medium {
+        unbounded.push((m, "camera.medium".into()));
+    }
+    for (i, s) in scene.surfaces.iter().enumerate() {
+        if let Some(m) = s.exterior {
+            unbounded.push((m, format!("meshes[{i}].exterior")));
+        }
+    }
+    for (m, why) in unbounded {
+        let Medium::Homogeneous(h) = &scene.media[m as usize] else {
+            continue;
+        };
+        let s = h.sigma_t();
+        let smallest = [s.x, s.y, s.z]
+            .into_iter()
+            .filter(|&c| c > 0.0)
+            .fold(f32::INFINITY, f32::min);
+        if smallest < MIN_UNBOUNDED_SIGMA_T {
+            return Err(KeyError::new(
+                format!("media.{}", scene.medium_names[m as usize]),
+                "",
+                format!(
+                    "has sigma_t = {smallest:.3e} in a channel and may fill unbounded space \
+                     (it is {why}): its mean free path {:.1e} is beyond what f32 positions \
+                     can place (coordinates up to 1e18), so its collisions cannot be traced; \
+                     use 0 for a vacuum, or a sigma_t >= {MIN_UNBOUNDED_SIGMA_T:e}",
+                    1.0 / smallest as f64
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Null-scattering MIS needs shadow rays that can evaluate the
