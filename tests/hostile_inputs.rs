@@ -928,6 +928,16 @@ fn cases() -> Vec<Case> {
                 "Reverse the winding",
             ],
         ),
+        case(
+            "orthographic camera wider than f32 geometry",
+            Replace("fov = 40", "type = \"orthographic\"\nwidth = 1e20"),
+            &["camera.width = 1e20", "image plane", "beyond 1e18"],
+        ),
+        case(
+            "camera beyond the largest coordinate",
+            Replace("from = [0, 1, 4]", "from = [0, 1, 4e18]"),
+            &["camera.from = [0, 1, 4e18]", "beyond 1e18"],
+        ),
         with_file(
             "medium boundary with a separate inside-out piece",
             CUBE_AS_FOG,

@@ -1177,6 +1177,32 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
     let at = vec3("camera.at", c.at)?;
     let up = vec3("camera.up", c.up)?;
     let show = |v: [f64; 3]| format!("[{}, {}, {}]", v[0], v[1], v[2]);
+    // Rays must start where f32 geometry works, like vertices (hostile
+    // round 14c F5: an orthographic camera 1e20 wide started rays 5e19 from
+    // the origin, and they "hit" a room they could not reach).
+    let limit = crate::geometry::mesh::MAX_COORDINATE as f64;
+    let far = c.from.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if far > limit {
+        return Err(KeyError::new(
+            "camera.from",
+            show(c.from),
+            "has a coordinate beyond 1e18, the largest f32 geometry handles",
+        ));
+    }
+    if let Projection::Orthographic { half_width } = projection {
+        let aspect = s.height as f64 / s.width as f64;
+        let reach = far + half_width as f64 * (1.0 + aspect * aspect).sqrt();
+        if reach > limit {
+            return Err(KeyError::new(
+                "camera.width",
+                c.width.unwrap_or(2.0),
+                format!(
+                    "puts the image plane's corners {reach:.3e} from the origin, beyond \
+                     1e18, the largest coordinate f32 geometry handles"
+                ),
+            ));
+        }
+    }
     Camera::look_at(from, at, up, projection, s.width, s.height).map_err(|e| match e {
         CameraError::NoViewDirection => KeyError::new(
             "camera.at",
