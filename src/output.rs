@@ -308,7 +308,36 @@ pub fn check_output_dir(path: &Path, what: &str) -> Result<(), Error> {
             dir.display()
         )));
     }
-    Ok(())
+    check_replaceable(path).map_err(fail)
+}
+
+/// An existing file at an `.exr` or `.png` output path must be an image of
+/// that format (or empty) to be replaced: a scene file named `scene.exr`,
+/// or a mesh given as the output, is refused (hostile round 14a F3: the
+/// default output overwrote a scene named `scene.exr`, `--out
+/// meshes/cube.png` the scene's own OBJ). Part files and checkpoints have
+/// their own guard (by header).
+fn check_replaceable(path: &Path) -> Result<(), String> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    let (magic, format): (&[u8], &str) = match ext.as_deref() {
+        Some("exr") => (&[0x76, 0x2f, 0x31, 0x01], "an OpenEXR image"),
+        Some("png") => (b"\x89PNG\r\n\x1a\n", "a PNG image"),
+        _ => return Ok(()),
+    };
+    if !path.is_file() {
+        return Ok(());
+    }
+    let mut head = Vec::with_capacity(magic.len());
+    let read = File::open(path).and_then(|f| f.take(magic.len() as u64).read_to_end(&mut head));
+    match read {
+        Ok(0) => Ok(()),
+        Ok(_) if head == magic => Ok(()),
+        _ => Err(format!(
+            "the file exists and is not {format}: refusing to overwrite it (name another file)"
+        )),
+    }
 }
 
 #[cfg(unix)]

@@ -269,3 +269,44 @@ fn a_failed_exr_write_leaves_the_old_preview_too() {
         .collect();
     assert_eq!(left.len(), 2, "temporary files left: {left:?}");
 }
+
+/// An existing file at an image output path that is not an image of that
+/// format is never replaced (hostile round 14a F3: the default output of a
+/// scene named `scene.exr` overwrote the scene, `--out mesh.png` the OBJ
+/// the scene loads). An image of the right format, or an empty file, is.
+#[test]
+fn an_output_path_holding_another_kind_of_file_is_refused() {
+    let d = tmp_dir("safety_kind");
+    let scene = "[render]\nwidth = 4\nheight = 4\nspp = 1\n[camera]\nfrom = [0, 0, 4]\nat = [0, 0, 0]\n[[meshes]]\nfile = \"mesh.png\"\nmaterial = \"null\"\n";
+    std::fs::write(d.join("scene.exr"), scene).unwrap();
+    let obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    std::fs::write(d.join("mesh.png"), obj).unwrap();
+    let e = run_err(&d, &["render", "scene.exr", "-q"]);
+    assert!(
+        e.contains("scene.exr") && e.contains("is not an OpenEXR image"),
+        "{e}"
+    );
+    let e = run_err(&d, &["render", "scene.exr", "-q", "--out", "mesh.png"]);
+    assert!(
+        e.contains("mesh.png") && e.contains("is not a PNG image"),
+        "{e}"
+    );
+    assert_eq!(std::fs::read_to_string(d.join("scene.exr")).unwrap(), scene);
+    assert_eq!(std::fs::read_to_string(d.join("mesh.png")).unwrap(), obj);
+    // Images are replaced, and so are empty files.
+    std::fs::write(d.join("empty.exr"), b"").unwrap();
+    run_ok(&d, &["render", "scene.exr", "-q", "--out", "empty.exr"]);
+    run_ok(
+        &d,
+        &[
+            "render",
+            "scene.exr",
+            "-q",
+            "--out",
+            "empty.exr",
+            "--seed",
+            "2",
+        ],
+    );
+    assert!(bytes(&d.join("empty.exr")).starts_with(&[0x76, 0x2f, 0x31, 0x01]));
+}
