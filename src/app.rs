@@ -390,20 +390,29 @@ fn kind_name(k: Kind) -> &'static str {
 /// attempt at this same render (the same scene, settings, seed and build,
 /// sample range and window): only those are superseded by its finished
 /// output and removed (hostile round 9: an unrelated render's resumable
-/// `p.partial.npz` was deleted). A preview PNG goes with its EXR.
-fn is_partial_of(path: &Path, identity: &Identity, job: &Job) -> bool {
+/// `p.partial.npz` was deleted), and only one holding no more samples per
+/// pixel than the output just written, `done`: its samples are then a prefix
+/// of the output's, nothing is lost (hostile round 14a F5: a render whose
+/// own `--out` was `o.partial.exr`, 804 samples per pixel by its time
+/// limit, was deleted by a 45-sample render of the same scene to `o.exr`).
+/// A preview PNG goes with its EXR.
+fn is_partial_of(path: &Path, identity: &Identity, job: &Job, done: u32) -> bool {
     let ext = path
         .extension()
         .map(|e| e.to_string_lossy().to_ascii_lowercase());
     match ext.as_deref() {
         Some("npz") => part::read_header(path).is_ok_and(|(m, _)| {
-            m.identity == *identity
+            m.spp_done[0] <= done
+                && m.identity == *identity
                 && m.samples == [job.samples.start, job.samples.end]
                 && m.crop == [job.crop.x0, job.crop.y0, job.crop.x1, job.crop.y1]
         }),
         Some("exr") => output::read_exr(path).is_ok_and(|(_, attrs)| {
             let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
-            get(attributes::SCENE_HASH) == Some(identity.scene_hash.as_str())
+            get(attributes::SPP_REACHED)
+                .and_then(|v| v.parse::<u32>().ok())
+                .is_some_and(|n| n <= done)
+                && get(attributes::SCENE_HASH) == Some(identity.scene_hash.as_str())
                 && get(attributes::SETTINGS_HASH) == Some(identity.settings_hash.as_str())
                 && get(attributes::BUILD) == Some(identity.build.as_str())
                 && get(attributes::SEED) == Some(identity.seed.to_string().as_str())
@@ -648,7 +657,8 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         if complete && plan.kind == OutputKind::Part && same_file_path(&c, &plan.path) {
             // A finished part of this render: a re-submitted array's
             // finished tasks end here, at no cost.
-            remove_superseded_partials(&plan, &identity, &job, opts.quiet);
+            let all = job.samples.end - job.samples.start;
+            remove_superseded_partials(&plan, &identity, &job, all, opts.quiet);
             if !opts.quiet {
                 eprintln!(
                     "{}: already holds this render's samples {}..{}: nothing to do",
@@ -861,7 +871,13 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         scene.settings.preview_exposure,
     )?;
     if finish != Finish::Interrupted {
-        remove_superseded_partials(&plan_for_partials, &identity, &job, opts.quiet);
+        remove_superseded_partials(
+            &plan_for_partials,
+            &identity,
+            &job,
+            out.spp_done.0,
+            opts.quiet,
+        );
     }
     if out.nonfinite > 0 {
         eprintln!(
@@ -923,12 +939,18 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
 /// overlapped the re-run task's part (hostile round 8). Only an attempt at
 /// this same render is superseded (round 9); another is left with a
 /// warning.
-fn remove_superseded_partials(plan: &OutputPlan, identity: &Identity, job: &Job, quiet: bool) {
+fn remove_superseded_partials(
+    plan: &OutputPlan,
+    identity: &Identity,
+    job: &Job,
+    done: u32,
+    quiet: bool,
+) {
     let partial = plan.partial();
     if !partial.path.is_file() {
         return;
     }
-    if is_partial_of(&partial.path, identity, job) {
+    if is_partial_of(&partial.path, identity, job, done) {
         for f in partial.files() {
             if f.is_file() && std::fs::remove_file(&f).is_ok() && !quiet {
                 eprintln!(
@@ -939,8 +961,9 @@ fn remove_superseded_partials(plan: &OutputPlan, identity: &Identity, job: &Job,
         }
     } else {
         eprintln!(
-            "warning: left {} in place: an interrupted run of another render (scene, \
-             settings, seed, samples or window differ); delete it if it is not wanted",
+            "warning: left {} in place: not an earlier, smaller attempt at this render (it \
+             holds more samples per pixel, or is another render's: scene, settings, seed, \
+             samples or window differ); delete it if it is not wanted",
             partial.path.display()
         );
     }

@@ -382,3 +382,38 @@ fn guards_keep_other_renders_and_unfinished_parts() {
     run_ok(&d, &args);
     run_ok(&d, &["merge", "v.npz", "b.npz", "--out", "vb.exr"]);
 }
+
+/// A leftover `o.partial.exr` of the same render is removed only if it holds
+/// no more samples per pixel than the output just written (hostile round
+/// 14a F5: a render whose own `--out` was `o.partial.exr`, stopped by its
+/// time limit at 804 samples per pixel, was deleted by a 45-sample run of
+/// the same render to `o.exr`). One with fewer is removed, as before.
+#[test]
+fn a_partial_image_with_more_samples_is_not_removed() {
+    let d = tmp_dir("run_safety_finished_partial");
+    let timed = |out: &'static str, limit: &'static str| {
+        with(
+            &BASE[..6],
+            &[
+                "--spp",
+                "1000000",
+                "--samples-per-pass",
+                "1",
+                "--time-limit",
+                limit,
+                "--out",
+                out,
+            ],
+        )
+    };
+    run_ok(&d, &timed("o.partial.exr", "1"));
+    let kept = bytes(&d.join("o.partial.exr"));
+    let e = run_ok(&d, &timed("o.exr", "0.001"));
+    assert!(e.contains("left o.partial.exr in place"), "{e}");
+    assert_eq!(bytes(&d.join("o.partial.exr")), kept);
+    assert!(d.join("o.partial.png").exists());
+    // The longer run supersedes the shorter one's image.
+    std::fs::rename(d.join("o.exr"), d.join("o.partial.exr")).unwrap();
+    run_ok(&d, &timed("o.exr", "1"));
+    assert!(!d.join("o.partial.exr").exists() && !d.join("o.partial.png").exists());
+}
