@@ -539,6 +539,27 @@ fn cases() -> Vec<Case> {
             Replace("from = [0, 1, 4]", "from = [0, 1]"),
             &["camera.from = [0, 1]", "2 elements", "length 3"],
         ),
+        // Hostile round 14c F1: elements past the third were dropped.
+        case(
+            "camera from four elements",
+            Replace("from = [0, 1, 4]", "from = [0, 1, 4, 7]"),
+            &["camera.from = [0, 1, 4, 7]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera at with a NaN fourth element",
+            Replace("at = [0, 0.5, 0]", "at = [0, 0.5, 0, nan]"),
+            &["camera.at = [0, 0.5, 0, nan]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera up with a string fourth element",
+            Replace("fov = 40", "fov = 40\nup = [0, 1, 0, \"x\"]"),
+            &["camera.up = [0, 1, 0, \"x\"]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera up five elements",
+            Replace("fov = 40", "fov = 40\nup = [0, 1, 0, 1, 2]"),
+            &["camera.up = [0, 1, 0, 1, 2]", "5 elements", "length 3"],
+        ),
         case(
             "camera from string element",
             Replace("from = [0, 1, 4]", "from = [0, 1, \"a\"]"),

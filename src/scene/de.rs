@@ -221,6 +221,51 @@ impl<'de> Visitor<'de> for OneOrThreeVisitor {
     }
 }
 
+/// Reads an array of exactly `N` elements (a `[x, y, z]` position, a
+/// `[width, height]` size). serde's own `[T; N]` stops after `N` elements,
+/// and the TOML document reader then drops any further ones without a word
+/// (`camera.up = [0, 1, 0, "x"]` was accepted); this refuses them.
+pub fn exact_array<'de, D, T, const N: usize>(d: D) -> Result<[T; N], D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de> + Copy + Default,
+{
+    struct V<T, const N: usize>(std::marker::PhantomData<T>);
+    impl<'de, T: Deserialize<'de> + Copy + Default, const N: usize> Visitor<'de> for V<T, N> {
+        type Value = [T; N];
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            write!(f, "an array of length {N}")
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<[T; N], A::Error> {
+            let mut out = [T::default(); N];
+            for (i, slot) in out.iter_mut().enumerate() {
+                match seq.next_element::<T>()? {
+                    Some(v) => *slot = v,
+                    None => return Err(de::Error::invalid_length(i, &self)),
+                }
+            }
+            let mut n = N;
+            while seq.next_element::<de::IgnoredAny>()?.is_some() {
+                n += 1;
+            }
+            if n != N {
+                return Err(de::Error::invalid_length(n, &self));
+            }
+            Ok(out)
+        }
+    }
+    d.deserialize_seq(V::<T, N>(std::marker::PhantomData))
+}
+
+/// [`exact_array`] for an optional key (used with `#[serde(default)]`).
+pub fn exact_array_opt<'de, D, T, const N: usize>(d: D) -> Result<Option<[T; N]>, D::Error>
+where
+    D: Deserializer<'de>,
+    T: Deserialize<'de> + Copy + Default,
+{
+    exact_array(d).map(Some)
+}
+
 /// An integer, or one of a few words (`max_depth = 8` or `"unlimited"`).
 #[derive(Clone, Debug, PartialEq)]
 pub enum IntegerOrWord {

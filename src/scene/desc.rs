@@ -194,11 +194,13 @@ pub struct CameraDesc {
     #[serde(rename = "type", default = "default_camera_type")]
     pub kind: String,
     /// Eye position.
+    #[serde(deserialize_with = "super::de::exact_array")]
     pub from: [f64; 3],
     /// Point looked at.
+    #[serde(deserialize_with = "super::de::exact_array")]
     pub at: [f64; 3],
     /// Up vector (need not be orthogonal to the view direction).
-    #[serde(default = "default_up")]
+    #[serde(default = "default_up", deserialize_with = "super::de::exact_array")]
     pub up: [f64; 3],
     /// Vertical field of view in degrees, perspective only, in (0, 180).
     pub fov: Option<f64>,

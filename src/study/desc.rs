@@ -111,6 +111,7 @@ impl DepthValue {
 #[serde(deny_unknown_fields)]
 pub struct RenderDesc {
     /// Image size `[width, height]` in pixels (overrides the scene's).
+    #[serde(default, deserialize_with = "crate::scene::de::exact_array_opt")]
     pub resolution: Option<[u32; 2]>,
     /// Maximum scattering events, or `"unlimited"`.
     pub max_depth: Option<DepthValue>,
@@ -748,6 +749,28 @@ transmittance = "ratio"
             "{e}"
         );
         assert!(parse(&one.replace("spp = 1", "spp = 2\nseed = 7")).is_ok());
+    }
+
+    /// Hostile round 14c F8: elements past the second were dropped.
+    #[test]
+    fn resolution_takes_exactly_two_elements() {
+        let with = |r: &str| {
+            let text = format!("{MIN}[render]\nresolution = {r}\n");
+            crate::scene::parse::parse_toml::<StudyDesc>(&text, std::path::Path::new("s.toml"))
+                .map_err(|e| e.to_string())
+        };
+        let d = with("[4, 3]").unwrap();
+        assert_eq!(d.render.resolution, Some([4, 3]));
+        for (r, n) in [("[4, 4, 4]", 3), ("[4, 4, \"x\"]", 3), ("[4]", 1)] {
+            let e = with(r).unwrap_err();
+            assert!(
+                e.contains(&format!(
+                    "s.toml: render.resolution = {r}: has {n} elements; expected an array of length 2"
+                )),
+                "{e}"
+            );
+        }
+        assert!(parse(MIN).unwrap().render.resolution.is_none());
     }
 
     #[test]
