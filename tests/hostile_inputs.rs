@@ -1023,6 +1023,54 @@ fn cases() -> Vec<Case> {
             b"v zero 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".to_vec(),
             &["meshes[0].file = \"meshes/broken.obj\"", "broken.obj"],
         ),
+        // Hostile round 14c F9: a two-corner face was dropped, a NaN or zero
+        // normal kept, a non-UTF-8 line reported without its number.
+        with_file(
+            "OBJ face of two corners",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:5: invalid OBJ file",
+                "at least 3 corners, has 2",
+            ],
+        ),
+        with_file(
+            "OBJ NaN normal",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn nan 0 0\nf 1//1 2//1 3//1\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:4: invalid OBJ file",
+                "`vn NaN 0 0` is not finite",
+                "face on line 5",
+            ],
+        ),
+        with_file(
+            "OBJ zero normal",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 0\nf 1//1 2//-1 3//1\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:5: invalid OBJ file",
+                "`vn 0 0 0` has zero length",
+                "renormalised",
+            ],
+        ),
+        with_file(
+            "OBJ line not UTF-8",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\n\xff\xfe\nv 0 1 0\nf 1 2 3\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:3: invalid OBJ file",
+                "not UTF-8",
+            ],
+        ),
         with_file(
             "OBJ binary garbage",
             BROKEN_OBJ,

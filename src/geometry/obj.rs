@@ -17,7 +17,10 @@ use crate::error::Error;
 /// are renormalised. Objects without faces are skipped.
 ///
 /// Errors name the file and the problem: unreadable or missing file, a parse
-/// error (as reported by tobj), non-finite coordinates, or no triangles at all.
+/// error (as reported by tobj), text that is not UTF-8, a face of fewer than
+/// three corners, a normal used by a face that is not finite or has zero
+/// length, non-finite coordinates, or no triangles at all; with the line
+/// where there is one.
 pub fn load_obj(path: &Path) -> Result<Vec<Mesh>, String> {
     let bytes = std::fs::read(path)
         .map_err(|e| format!("{}: cannot read OBJ file: {e}", path.display()))?;
@@ -43,13 +46,22 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
     let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &tobj_options(false), |_| {
         Err(tobj::LoadError::OpenFileFailed)
     })
-    .map_err(|e| match first_bad_line(bytes) {
-        Some((line, problem)) => format!(
-            "{}:{line}: invalid OBJ file: {e}: {problem}",
+    .map_err(
+        |e| match first_non_utf8_line(bytes).or_else(|| first_bad_line(bytes)) {
+            Some((line, problem)) => format!(
+                "{}:{line}: invalid OBJ file: {e}: {problem}",
+                path.display()
+            ),
+            None => format!("{}: invalid OBJ file: {e}", path.display()),
+        },
+    )?;
+    // What tobj accepts but drops or keeps unusable (hostile round 14c F9).
+    if let Some((line, problem)) = first_unusable_line(bytes) {
+        return Err(format!(
+            "{}:{line}: invalid OBJ file: {problem}",
             path.display()
-        ),
-        None => format!("{}: invalid OBJ file: {e}", path.display()),
-    })?;
+        ));
+    }
     let mut meshes = Vec::new();
     for (k, model) in models.into_iter().enumerate() {
         let m = &model.mesh;
@@ -295,6 +307,128 @@ fn first_bad_line(bytes: &[u8]) -> Option<(usize, String)> {
         };
         if let Err(problem) = checked {
             return Some((start, problem));
+        }
+    }
+    None
+}
+
+/// The first line (1-based) that is not UTF-8 text, which tobj reports as
+/// a bare `read error`; with what is wrong with it.
+fn first_non_utf8_line(bytes: &[u8]) -> Option<(usize, String)> {
+    let e = std::str::from_utf8(bytes).err()?;
+    let at = e.valid_up_to();
+    let line = 1 + bytes[..at].iter().filter(|&&b| b == b'\n').count();
+    Some((
+        line,
+        format!("not UTF-8 text (byte {at} of the file; an OBJ file is text, is this one binary?)"),
+    ))
+}
+
+/// The records of an OBJ file, as tobj reads them: `(first line, 1-based;
+/// the text up to any `#`)`, lines continued with a trailing backslash
+/// joined, blank lines left out.
+fn records(text: &str) -> Vec<(usize, &str, String)> {
+    let mut out = Vec::new();
+    let mut joined = String::new();
+    let mut start = 0usize;
+    for (i, raw) in text.lines().enumerate() {
+        if joined.is_empty() {
+            start = i + 1;
+        }
+        if let Some(head) = raw.strip_suffix('\\') {
+            joined.push_str(head);
+            joined.push(' ');
+            continue;
+        }
+        joined.push_str(raw);
+        let line = std::mem::take(&mut joined);
+        let record = line.split('#').next().unwrap_or("").to_string();
+        let Some(kind) = record.split_whitespace().next() else {
+            continue;
+        };
+        let kind = match kind {
+            "f" => "f",
+            "vn" => "vn",
+            _ => continue,
+        };
+        out.push((start, kind, record));
+    }
+    out
+}
+
+/// The first line of an OBJ file that tobj reads without complaint but
+/// drops or keeps in an unusable form: a face of fewer than three corners
+/// (tobj drops it), or a face whose corner names a normal that is not
+/// finite or has zero length (normals are renormalised for shading, which
+/// neither can be). Run after tobj has accepted the file, so every index
+/// is in range; `None` if there is no such line.
+fn first_unusable_line(bytes: &[u8]) -> Option<(usize, String)> {
+    let text = String::from_utf8_lossy(bytes);
+    let records = records(&text);
+    // Every normal, in file order: (line, value).
+    let normals: Vec<(usize, [f32; 3])> = records
+        .iter()
+        .filter(|r| r.1 == "vn")
+        .map(|(line, _, record)| {
+            let mut n = [0.0f32; 3];
+            for (slot, w) in n.iter_mut().zip(record.split_whitespace().skip(1)) {
+                *slot = w.parse().unwrap_or(f32::NAN);
+            }
+            (*line, n)
+        })
+        .collect();
+    let mut seen_normals = 0usize;
+    for (line, kind, record) in &records {
+        if *kind == "vn" {
+            seen_normals += 1;
+            continue;
+        }
+        let corners: Vec<&str> = record.split_whitespace().skip(1).collect();
+        if corners.len() < 3 {
+            return Some((
+                *line,
+                format!(
+                    "a face needs at least 3 corners, has {}: `{}`",
+                    corners.len(),
+                    record.trim()
+                ),
+            ));
+        }
+        for corner in corners {
+            let Some(part) = corner.split('/').nth(2).filter(|p| !p.is_empty()) else {
+                continue;
+            };
+            let Ok(index) = part.parse::<i64>() else {
+                continue;
+            };
+            // A positive index counts from the file's first normal, a
+            // negative one back from the last before this line.
+            let k = if index > 0 {
+                index - 1
+            } else {
+                seen_normals as i64 + index
+            };
+            let Some(&(at, n)) = usize::try_from(k).ok().and_then(|k| normals.get(k)) else {
+                continue;
+            };
+            let shown = format!("vn {} {} {}", n[0], n[1], n[2]);
+            if !n.iter().all(|c| c.is_finite()) {
+                return Some((
+                    at,
+                    format!("normal `{shown}` is not finite (used by the face on line {line})"),
+                ));
+            }
+            if glam::Vec3::from(n).try_normalize().is_none() {
+                return Some((
+                    at,
+                    format!(
+                        "normal `{shown}` has zero length, or cannot be normalised in f32 \
+                         (used by the face on line {line}); normals are renormalised for \
+                         shading, so each needs a direction: give a nonzero normal, or leave \
+                         out the normals"
+                    ),
+                ));
+            }
         }
     }
     None
