@@ -1440,6 +1440,33 @@ fn cases() -> Vec<Case> {
                 "truncated data",
             ],
         ),
+        // Hostile round 14c F11: data past the header's size was ignored.
+        with_file(
+            "vol trailing bytes",
+            BROKEN_VOL,
+            "broken.vol",
+            {
+                let mut b = vol([4, 4, 4, 1], bbox, &[1.0; 64]);
+                b.extend_from_slice(b"garbage");
+                b
+            },
+            &[
+                "media.smoke.density.file = \"broken.vol\"",
+                "trailing data: 311 bytes, expected 304",
+                "4x4x4",
+            ],
+        ),
+        with_file(
+            "vol more data than the header's resolution",
+            BROKEN_VOL,
+            "broken.vol",
+            vol([2, 2, 2, 1], bbox, &[1.0; 64]),
+            &[
+                "media.smoke.density.file = \"broken.vol\"",
+                "trailing data: 304 bytes, expected 80",
+                "2x2x2",
+            ],
+        ),
         with_file(
             "vol huge header",
             BROKEN_VOL,

@@ -123,13 +123,23 @@ pub fn read_vol(path: impl AsRef<Path>) -> Result<VolGrid, String> {
         .read_to_end(&mut head)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     let header = parse_header(&head).map_err(fail)?;
-    let mut data = Vec::with_capacity(4 * header.values);
+    // One byte more than the header says, to notice trailing data.
+    let mut data = Vec::with_capacity(4 * header.values + 1);
     (&mut file)
-        .take(4 * header.values as u64)
+        .take(4 * header.values as u64 + 1)
         .read_to_end(&mut data)
         .map_err(|e| format!("{}: cannot read: {e}", path.display()))?;
     head.extend_from_slice(&data);
     drop(data);
+    let expected = HEADER + 4 * header.values;
+    if head.len() > expected {
+        // The whole file's size for the message (the read stopped early).
+        let size = file
+            .metadata()
+            .map_or(0, |m| m.len())
+            .max(head.len() as u64);
+        return Err(fail(trailing_data(size, expected, &header)));
+    }
     finish(&head, header).map_err(fail)
 }
 
@@ -203,6 +213,9 @@ fn finish(bytes: &[u8], h: Header) -> Result<VolGrid, String> {
             h.channels
         ));
     }
+    if bytes.len() > expected {
+        return Err(trailing_data(bytes.len() as u64, expected, &h));
+    }
     let data = bytes[HEADER..expected]
         .chunks_exact(4)
         .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
@@ -214,6 +227,17 @@ fn finish(bytes: &[u8], h: Header) -> Result<VolGrid, String> {
         bbox_max: h.bbox_max,
         data,
     })
+}
+
+/// The message for a file longer than its header says (hostile round 14c
+/// F11: a wrong resolution whose product happens to fit, or garbage after
+/// the grid, was read without a word).
+fn trailing_data(size: u64, expected: usize, h: &Header) -> String {
+    format!(
+        "trailing data: {size} bytes, expected {expected} for resolution {}x{}x{} with {} \
+         channel(s) (is the header's resolution right?)",
+        h.res[0], h.res[1], h.res[2], h.channels
+    )
 }
 
 #[cfg(test)]
@@ -247,6 +271,12 @@ mod tests {
         }
         h.resize(48 + 4 * 7, 0);
         assert!(parse_vol(&h).unwrap_err().contains("truncated data"));
+        // More data than the header says (hostile round 14c F11).
+        h.resize(48 + 4 * 8, 0);
+        assert!(parse_vol(&h).is_ok());
+        h.resize(48 + 4 * 8 + 7, 0);
+        let e = parse_vol(&h).unwrap_err();
+        assert!(e.contains("trailing data: 87 bytes, expected 80"), "{e}");
         // A header claiming 2^31 x 2^31 x 2^31 voxels is refused before any read.
         for o in [8, 12, 16] {
             h[o..o + 4].copy_from_slice(&i32::MAX.to_le_bytes());
