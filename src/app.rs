@@ -1066,9 +1066,32 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
     Ok(())
 }
 
+/// Most samples `voltrace phase` takes (`--samples`): every loop count has
+/// an upper limit (docs/SCENES.md, Limits).
+pub const MAX_PHASE_SAMPLES: u64 = 1_000_000_000;
+
 /// `voltrace phase SPEC`: a polar plot of the phase function given as a TOML
-/// inline table, overlaid with the histogram of its samples.
-pub fn phase_command(spec: &str, out: &Path, samples: usize, seed: u64) -> Result<()> {
+/// inline table, overlaid with the histogram of its samples. `--samples`
+/// must be 1 to [`MAX_PHASE_SAMPLES`] and `--out` a `.png` (hostile round
+/// 14c F6, F7: 2^64-1 ran for ever, 0 plotted nothing, `ph.exr` got PNG bytes).
+pub fn phase_command(spec: &str, out: &Path, samples: u64, seed: u64) -> Result<()> {
+    if !(1..=MAX_PHASE_SAMPLES).contains(&samples) {
+        return Err(Error::Usage(format!(
+            "--samples {samples}: must be an integer from 1 to {MAX_PHASE_SAMPLES} (1e9)"
+        )));
+    }
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if ext.as_deref() != Some("png") {
+        return Err(Error::File {
+            file: out.to_path_buf(),
+            message: "--out: unknown output format: `voltrace phase` writes a PNG image; \
+                      use .png"
+                .into(),
+        });
+    }
+    let samples = samples as usize;
     #[derive(serde::Deserialize)]
     #[serde(deny_unknown_fields)]
     struct Wrapper {

@@ -271,12 +271,12 @@ struct PhaseArgs {
     /// The phase function as a TOML inline table, as in a scene file, e.g.
     /// '{ type = "hg", g = 0.7 }'.
     spec: String,
-    /// Output PNG.
+    /// Output PNG (.png).
     #[arg(long, short, default_value = "phase.png")]
     out: PathBuf,
-    /// Number of samples in the histogram.
+    /// Number of samples in the histogram, 1 to 1e9.
     #[arg(long, default_value_t = 1_000_000)]
-    samples: usize,
+    samples: u64,
     /// Seed of the sampler.
     #[arg(long, default_value_t = 0)]
     seed: u64,

@@ -2045,6 +2045,42 @@ fn phase_plot_into_a_missing_folder_is_a_clear_error() {
     check_failure("phase g = 2", &out, &["phase.g = 2", "(-1, 1)"]).unwrap();
 }
 
+/// Hostile round 14c F6, F7: `--samples` 2^64-1 ran for ever and 0 was
+/// accepted; `-o ph.exr` (or no extension) got PNG bytes. Nothing is written.
+#[test]
+fn phase_plot_refuses_bad_sample_counts_and_extensions() {
+    let dir = common::tmp_dir("hostile_phase_flags");
+    let spec = "{ type = \"hg\", g = 0.5 }";
+    let png = dir.join("ok.png");
+    for n in ["0", "18446744073709551615", "1000000001"] {
+        let out = voltrace(&[
+            "phase".as_ref(),
+            spec.as_ref(),
+            "--samples".as_ref(),
+            n.as_ref(),
+            "-o".as_ref(),
+            png.as_os_str(),
+        ]);
+        let flag = format!("--samples {n}");
+        check_failure(&flag, &out, &[&flag, "from 1 to 1000000000"]).unwrap();
+        assert!(!png.exists());
+    }
+    for name in ["ph.exr", "ph", "ph.png.txt"] {
+        let path = dir.join(name);
+        let out = voltrace(&[
+            "phase".as_ref(),
+            spec.as_ref(),
+            "--samples".as_ref(),
+            "1000".as_ref(),
+            "-o".as_ref(),
+            path.as_os_str(),
+        ]);
+        let shown = path.display().to_string();
+        check_failure(name, &out, &[&shown, "--out", "use .png"]).unwrap();
+        assert!(!path.exists(), "{name} written");
+    }
+}
+
 #[test]
 fn a_missing_study_reference_names_the_study_file_and_key() {
     let dir = folder("hostile_study");
