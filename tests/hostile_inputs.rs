@@ -651,6 +651,83 @@ fn cases() -> Vec<Case> {
                 "a number or an [r, g, b] array",
             ],
         ),
+        // Hostile round 14c F10: nonzero values below f32's normal range
+        // became 0 (or subnormal) without a word.
+        case(
+            "radiance below f32's normal range",
+            Replace("radiance = [4, 4, 4]", "radiance = 1e-46"),
+            &[
+                "materials.lamp.radiance = 1e-46",
+                "1e-46 is below the smallest normal f32 (1.2e-38): use 0 for none",
+            ],
+        ),
+        case(
+            "albedo subnormal in f32",
+            Replace("albedo = 0.5", "albedo = [0.5, 1e-39, 0.5]"),
+            &[
+                "materials.white.albedo = [0.5, 1e-39, 0.5]",
+                "1e-39 is below the smallest normal f32",
+            ],
+        ),
+        case(
+            "light intensity below f32's normal range",
+            Replace("intensity = 2", "intensity = 1e-40"),
+            &[
+                "lights[0].intensity = 1e-40",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "sigma_s below f32's normal range",
+            Replace("sigma_s = [0.5, 0.6, 0.7]", "sigma_s = 1e-46"),
+            &[
+                "media.fog.sigma_s = 1e-46",
+                "1e-46 is below the smallest normal f32 (1.2e-38): use 0 for none",
+            ],
+        ),
+        case(
+            "sigma_a subnormal in f32",
+            Replace("sigma_a = 0.1", "sigma_a = [0.1, 0.1, 1e-39]"),
+            &[
+                "media.fog.sigma_a = [0.1, 0.1, 1e-39]",
+                "1e-39 is below the smallest normal f32",
+            ],
+        ),
+        case(
+            "sigma_t below f32's normal range",
+            Replace(
+                "sigma_a = 0.1\nsigma_s = [0.5, 0.6, 0.7]",
+                "sigma_t = 1e-45\nalbedo = 0.5",
+            ),
+            &["media.fog.sigma_t = 1e-45", "below the smallest normal f32"],
+        ),
+        case(
+            "emission below f32's normal range",
+            Replace("sigma_a = 0.1", "sigma_a = 0.1\nemission = 1e-50"),
+            &[
+                "media.fog.emission = 1e-50",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "density scale below f32's normal range",
+            Replace("sigma_s = 1\n", "sigma_s = 1\ndensity_scale = 1e-42\n"),
+            &[
+                "media.smoke.density_scale = 1e-42",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "rayleigh sigma_s below f32's normal range",
+            Replace(
+                "sigma_s = [0.5, 0.6, 0.7]",
+                "rayleigh = { sigma_s = 1e-46 }",
+            ),
+            &[
+                "media.fog.rayleigh.sigma_s = 1e-46",
+                "below the smallest normal f32",
+            ],
+        ),
         case(
             "albedo two elements",
             Replace("albedo = 0.5", "albedo = [1, 2]"),

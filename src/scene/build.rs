@@ -218,6 +218,9 @@ fn color(key: &str, c: &ColorDesc, max: Option<f64>) -> Result<Rgb, KeyError> {
     if ch.iter().any(|&x| x < 0.0) {
         return Err(KeyError::new(key, c.display(), "must be >= 0"));
     }
+    if let Some(e) = ch.iter().find_map(|&x| super::de::normal_f32(x).err()) {
+        return Err(KeyError::new(key, c.display(), e));
+    }
     if let Some(m) = max
         && ch.iter().any(|&x| x > m)
     {

@@ -266,6 +266,32 @@ where
     exact_array(d).map(Some)
 }
 
+/// `v` as an `f32`, or why not: a nonzero value whose `f32` is zero or
+/// subnormal (below [`f32::MIN_POSITIVE`], about 1.2e-38) is refused, since
+/// it would silently become 0 or lose its precision (hostile round 14c F10:
+/// `radiance = 1e-46` rendered as 0 without the zero-radiance warning). For
+/// colours and coefficients, not coordinates. Non-finite values pass through
+/// (infinite past f32's range) for the caller's finiteness check.
+pub fn normal_f32(v: f64) -> Result<f32, String> {
+    let f = v as f32;
+    if v != 0.0 && f.abs() < f32::MIN_POSITIVE {
+        return Err(format!(
+            "{v:e} is below the smallest normal f32 (1.2e-38): use 0 for none"
+        ));
+    }
+    Ok(f)
+}
+
+/// Deserializes an `f32` coefficient through [`normal_f32`].
+pub fn coefficient<'de, D: Deserializer<'de>>(d: D) -> Result<f32, D::Error> {
+    normal_f32(f64::deserialize(d)?).map_err(de::Error::custom)
+}
+
+/// [`coefficient`] for an optional key (used with `#[serde(default)]`).
+pub fn coefficient_opt<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
+    coefficient(d).map(Some)
+}
+
 /// An integer, or one of a few words (`max_depth = 8` or `"unlimited"`).
 #[derive(Clone, Debug, PartialEq)]
 pub enum IntegerOrWord {
@@ -323,5 +349,23 @@ mod tests {
         assert_eq!(key_path::display(&p), "phase[2]");
         assert_eq!(m, "bad thing");
         assert_eq!(split_nested("plain").0, Vec::new());
+    }
+
+    #[test]
+    fn values_below_normal_f32_are_refused() {
+        assert_eq!(normal_f32(0.0), Ok(0.0));
+        assert_eq!(normal_f32(-0.0), Ok(0.0));
+        assert_eq!(normal_f32(2.0), Ok(2.0));
+        assert_eq!(normal_f32(1.2e-38), Ok(1.2e-38));
+        for v in [1e-46, 1e-39, -1e-40, 1.1e-38] {
+            let e = normal_f32(v).unwrap_err();
+            assert!(e.contains("below the smallest normal f32 (1.2e-38)"), "{e}");
+        }
+        assert_eq!(
+            normal_f32(1e-46).unwrap_err(),
+            "1e-46 is below the smallest normal f32 (1.2e-38): use 0 for none"
+        );
+        assert!(normal_f32(1e39).unwrap().is_infinite());
+        assert!(normal_f32(f64::NAN).unwrap().is_nan());
     }
 }

@@ -56,14 +56,16 @@ impl ScalarOrRgb {
 
 impl<'de> Deserialize<'de> for ScalarOrRgb {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        // Values beyond f32 become infinite and are refused by the checks.
+        // Values beyond f32 become infinite and are refused by the checks;
+        // nonzero values below its normal range are refused here.
+        let f = |v: f64| de::normal_f32(v).map_err(serde::de::Error::custom);
         Ok(
             match OneOrThree::deserialize_expecting(
                 d,
                 "a number or an [r, g, b] array of three numbers",
             )? {
-                OneOrThree::One(v) => ScalarOrRgb::Scalar(v as f32),
-                OneOrThree::Three(c) => ScalarOrRgb::Rgb(c.map(|x| x as f32)),
+                OneOrThree::One(v) => ScalarOrRgb::Scalar(f(v)?),
+                OneOrThree::Three(c) => ScalarOrRgb::Rgb([f(c[0])?, f(c[1])?, f(c[2])?]),
             },
         )
     }
@@ -106,6 +108,7 @@ impl<'de> Deserialize<'de> for MediumDesc {
 #[serde(deny_unknown_fields)]
 pub struct RayleighDesc {
     /// Scattering coefficient at `wavelength_nm`, 1/scene-units (per unit density), >= 0.
+    #[serde(deserialize_with = "de::coefficient")]
     pub sigma_s: f32,
     /// Reference wavelength, nm, in [300, 1000]; default 550.
     #[serde(default = "default_wavelength")]
@@ -143,6 +146,7 @@ pub struct HeterogeneousDesc {
     /// The density field.
     pub density: DensityDesc,
     /// Multiplier of the density, >= 0; default 1.
+    #[serde(default, deserialize_with = "de::coefficient_opt")]
     pub density_scale: Option<f32>,
     /// World box of the density's unit cube; default the `.vol` file's box.
     pub bounds: Option<BoundsDesc>,
