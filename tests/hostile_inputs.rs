@@ -539,6 +539,27 @@ fn cases() -> Vec<Case> {
             Replace("from = [0, 1, 4]", "from = [0, 1]"),
             &["camera.from = [0, 1]", "2 elements", "length 3"],
         ),
+        // Hostile round 14c F1: elements past the third were dropped.
+        case(
+            "camera from four elements",
+            Replace("from = [0, 1, 4]", "from = [0, 1, 4, 7]"),
+            &["camera.from = [0, 1, 4, 7]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera at with a NaN fourth element",
+            Replace("at = [0, 0.5, 0]", "at = [0, 0.5, 0, nan]"),
+            &["camera.at = [0, 0.5, 0, nan]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera up with a string fourth element",
+            Replace("fov = 40", "fov = 40\nup = [0, 1, 0, \"x\"]"),
+            &["camera.up = [0, 1, 0, \"x\"]", "4 elements", "length 3"],
+        ),
+        case(
+            "camera up five elements",
+            Replace("fov = 40", "fov = 40\nup = [0, 1, 0, 1, 2]"),
+            &["camera.up = [0, 1, 0, 1, 2]", "5 elements", "length 3"],
+        ),
         case(
             "camera from string element",
             Replace("from = [0, 1, 4]", "from = [0, 1, \"a\"]"),
@@ -628,6 +649,83 @@ fn cases() -> Vec<Case> {
             &[
                 "materials.white.albedo = \"red\"",
                 "a number or an [r, g, b] array",
+            ],
+        ),
+        // Hostile round 14c F10: nonzero values below f32's normal range
+        // became 0 (or subnormal) without a word.
+        case(
+            "radiance below f32's normal range",
+            Replace("radiance = [4, 4, 4]", "radiance = 1e-46"),
+            &[
+                "materials.lamp.radiance = 1e-46",
+                "1e-46 is below the smallest normal f32 (1.2e-38): use 0 for none",
+            ],
+        ),
+        case(
+            "albedo subnormal in f32",
+            Replace("albedo = 0.5", "albedo = [0.5, 1e-39, 0.5]"),
+            &[
+                "materials.white.albedo = [0.5, 1e-39, 0.5]",
+                "1e-39 is below the smallest normal f32",
+            ],
+        ),
+        case(
+            "light intensity below f32's normal range",
+            Replace("intensity = 2", "intensity = 1e-40"),
+            &[
+                "lights[0].intensity = 1e-40",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "sigma_s below f32's normal range",
+            Replace("sigma_s = [0.5, 0.6, 0.7]", "sigma_s = 1e-46"),
+            &[
+                "media.fog.sigma_s = 1e-46",
+                "1e-46 is below the smallest normal f32 (1.2e-38): use 0 for none",
+            ],
+        ),
+        case(
+            "sigma_a subnormal in f32",
+            Replace("sigma_a = 0.1", "sigma_a = [0.1, 0.1, 1e-39]"),
+            &[
+                "media.fog.sigma_a = [0.1, 0.1, 1e-39]",
+                "1e-39 is below the smallest normal f32",
+            ],
+        ),
+        case(
+            "sigma_t below f32's normal range",
+            Replace(
+                "sigma_a = 0.1\nsigma_s = [0.5, 0.6, 0.7]",
+                "sigma_t = 1e-45\nalbedo = 0.5",
+            ),
+            &["media.fog.sigma_t = 1e-45", "below the smallest normal f32"],
+        ),
+        case(
+            "emission below f32's normal range",
+            Replace("sigma_a = 0.1", "sigma_a = 0.1\nemission = 1e-50"),
+            &[
+                "media.fog.emission = 1e-50",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "density scale below f32's normal range",
+            Replace("sigma_s = 1\n", "sigma_s = 1\ndensity_scale = 1e-42\n"),
+            &[
+                "media.smoke.density_scale = 1e-42",
+                "below the smallest normal f32",
+            ],
+        ),
+        case(
+            "rayleigh sigma_s below f32's normal range",
+            Replace(
+                "sigma_s = [0.5, 0.6, 0.7]",
+                "rayleigh = { sigma_s = 1e-46 }",
+            ),
+            &[
+                "media.fog.rayleigh.sigma_s = 1e-46",
+                "below the smallest normal f32",
             ],
         ),
         case(
@@ -1012,6 +1110,54 @@ fn cases() -> Vec<Case> {
             b"v zero 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n".to_vec(),
             &["meshes[0].file = \"meshes/broken.obj\"", "broken.obj"],
         ),
+        // Hostile round 14c F9: a two-corner face was dropped, a NaN or zero
+        // normal kept, a non-UTF-8 line reported without its number.
+        with_file(
+            "OBJ face of two corners",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:5: invalid OBJ file",
+                "at least 3 corners, has 2",
+            ],
+        ),
+        with_file(
+            "OBJ NaN normal",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn nan 0 0\nf 1//1 2//1 3//1\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:4: invalid OBJ file",
+                "`vn NaN 0 0` is not finite",
+                "face on line 5",
+            ],
+        ),
+        with_file(
+            "OBJ zero normal",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nvn 0 0 0\nf 1//1 2//-1 3//1\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:5: invalid OBJ file",
+                "`vn 0 0 0` has zero length",
+                "renormalised",
+            ],
+        ),
+        with_file(
+            "OBJ line not UTF-8",
+            BROKEN_OBJ,
+            "meshes/broken.obj",
+            b"v 0 0 0\nv 1 0 0\n\xff\xfe\nv 0 1 0\nf 1 2 3\n".to_vec(),
+            &[
+                "meshes[0].file = \"meshes/broken.obj\"",
+                "broken.obj:3: invalid OBJ file",
+                "not UTF-8",
+            ],
+        ),
         with_file(
             "OBJ binary garbage",
             BROKEN_OBJ,
@@ -1379,6 +1525,33 @@ fn cases() -> Vec<Case> {
             &[
                 "media.smoke.density.file = \"broken.vol\"",
                 "truncated data",
+            ],
+        ),
+        // Hostile round 14c F11: data past the header's size was ignored.
+        with_file(
+            "vol trailing bytes",
+            BROKEN_VOL,
+            "broken.vol",
+            {
+                let mut b = vol([4, 4, 4, 1], bbox, &[1.0; 64]);
+                b.extend_from_slice(b"garbage");
+                b
+            },
+            &[
+                "media.smoke.density.file = \"broken.vol\"",
+                "trailing data: 311 bytes, expected 304",
+                "4x4x4",
+            ],
+        ),
+        with_file(
+            "vol more data than the header's resolution",
+            BROKEN_VOL,
+            "broken.vol",
+            vol([2, 2, 2, 1], bbox, &[1.0; 64]),
+            &[
+                "media.smoke.density.file = \"broken.vol\"",
+                "trailing data: 304 bytes, expected 80",
+                "2x2x2",
             ],
         ),
         with_file(
@@ -1957,6 +2130,42 @@ fn phase_plot_into_a_missing_folder_is_a_clear_error() {
     assert!(!line.contains("Os {"), "a debug dump: {line}");
     let out = voltrace(&["phase".as_ref(), "{ type = \"hg\", g = 2 }".as_ref()]);
     check_failure("phase g = 2", &out, &["phase.g = 2", "(-1, 1)"]).unwrap();
+}
+
+/// Hostile round 14c F6, F7: `--samples` 2^64-1 ran for ever and 0 was
+/// accepted; `-o ph.exr` (or no extension) got PNG bytes. Nothing is written.
+#[test]
+fn phase_plot_refuses_bad_sample_counts_and_extensions() {
+    let dir = common::tmp_dir("hostile_phase_flags");
+    let spec = "{ type = \"hg\", g = 0.5 }";
+    let png = dir.join("ok.png");
+    for n in ["0", "18446744073709551615", "1000000001"] {
+        let out = voltrace(&[
+            "phase".as_ref(),
+            spec.as_ref(),
+            "--samples".as_ref(),
+            n.as_ref(),
+            "-o".as_ref(),
+            png.as_os_str(),
+        ]);
+        let flag = format!("--samples {n}");
+        check_failure(&flag, &out, &[&flag, "from 1 to 1000000000"]).unwrap();
+        assert!(!png.exists());
+    }
+    for name in ["ph.exr", "ph", "ph.png.txt"] {
+        let path = dir.join(name);
+        let out = voltrace(&[
+            "phase".as_ref(),
+            spec.as_ref(),
+            "--samples".as_ref(),
+            "1000".as_ref(),
+            "-o".as_ref(),
+            path.as_os_str(),
+        ]);
+        let shown = path.display().to_string();
+        check_failure(name, &out, &[&shown, "--out", "use .png"]).unwrap();
+        assert!(!path.exists(), "{name} written");
+    }
 }
 
 #[test]
