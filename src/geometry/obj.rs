@@ -35,8 +35,10 @@ fn tobj_options(triangulate: bool) -> tobj::LoadOptions {
     tobj::LoadOptions {
         single_index: true,
         triangulate,
-        ignore_points: true,
-        ignore_lines: true,
+        // Kept when not triangulating, so that a face of fewer than three
+        // corners shows in `face_arities` (tobj reads `f 1 2` as a line).
+        ignore_points: triangulate,
+        ignore_lines: triangulate,
         ..Default::default()
     }
 }
@@ -55,13 +57,7 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
             None => format!("{}: invalid OBJ file: {e}", path.display()),
         },
     )?;
-    // What tobj accepts but drops or keeps unusable (hostile round 14c F9).
-    if let Some((line, problem)) = first_unusable_line(bytes) {
-        return Err(format!(
-            "{}:{line}: invalid OBJ file: {problem}",
-            path.display()
-        ));
-    }
+
     let mut meshes = Vec::new();
     for (k, model) in models.into_iter().enumerate() {
         let m = &model.mesh;
@@ -73,16 +69,30 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
             .chunks_exact(3)
             .map(|p| Vec3::new(p[0], p[1], p[2]))
             .collect();
-        let normals = (m.normals.len() == m.positions.len()).then(|| {
-            m.normals
-                .chunks_exact(3)
-                .map(|n| {
-                    Vec3::new(n[0], n[1], n[2])
-                        .try_normalize()
-                        .unwrap_or(Vec3::ZERO)
-                })
-                .collect()
-        });
+        let normals = if m.normals.len() == m.positions.len() {
+            let mut unit = Vec::with_capacity(m.normals.len() / 3);
+            for n in m.normals.chunks_exact(3) {
+                let Some(u) = Vec3::new(n[0], n[1], n[2]).try_normalize() else {
+                    // A normal a face uses is not finite or has no direction
+                    // (hostile round 14c F9): find its line for the message
+                    // (the slow scan, on this error only).
+                    return Err(match first_unusable_line(bytes) {
+                        Some((line, problem)) => {
+                            format!("{}:{line}: invalid OBJ file: {problem}", path.display())
+                        }
+                        None => format!(
+                            "{}: invalid OBJ file: a normal used by a face, {n:?}, is not \
+                             finite or has zero length",
+                            path.display()
+                        ),
+                    });
+                };
+                unit.push(u);
+            }
+            Some(unit)
+        } else {
+            None
+        };
         let indices = if m.face_arities.is_empty() {
             m.indices
                 .chunks_exact(3)
@@ -96,10 +106,25 @@ pub fn parse_obj(bytes: &[u8], path: &Path) -> Result<Vec<Mesh>, String> {
                 at += n as usize;
                 if face.len() >= 3 {
                     triangulate(face, &positions, &mut tris);
+                } else if let Some((line, problem)) =
+                    first_unusable_line(bytes).filter(|(_, p)| p.starts_with("a face"))
+                {
+                    // tobj reads `f 1 2` as a line element, like `l 1 2`
+                    // (hostile round 14c F9: it was dropped without a
+                    // word); the slow scan, on such files only, tells them
+                    // apart. Line and point elements are ignored.
+                    return Err(format!(
+                        "{}:{line}: invalid OBJ file: {problem}",
+                        path.display()
+                    ));
                 }
             }
             tris
         };
+        if indices.is_empty() {
+            // Only point and line elements.
+            continue;
+        }
         let name = if model.name.is_empty() || model.name == "unnamed_object" {
             format!("object{k}")
         } else {
@@ -324,36 +349,45 @@ fn first_non_utf8_line(bytes: &[u8]) -> Option<(usize, String)> {
     ))
 }
 
-/// The records of an OBJ file, as tobj reads them: `(first line, 1-based;
-/// the text up to any `#`)`, lines continued with a trailing backslash
-/// joined, blank lines left out.
-fn records(text: &str) -> Vec<(usize, &str, String)> {
-    let mut out = Vec::new();
+/// The `f` and `vn` records of an OBJ file, as tobj reads them: `(first
+/// line, 1-based; kind; the text up to any `#`)`, lines continued with a
+/// trailing backslash joined (borrowed unless joined), other records left
+/// out.
+fn records(text: &str) -> impl Iterator<Item = (usize, &'static str, std::borrow::Cow<'_, str>)> {
+    use std::borrow::Cow;
     let mut joined = String::new();
     let mut start = 0usize;
-    for (i, raw) in text.lines().enumerate() {
+    text.lines().enumerate().filter_map(move |(i, raw)| {
         if joined.is_empty() {
             start = i + 1;
+            // Fast path: most lines are vertices.
+            let t = raw.trim_start();
+            if !(t.starts_with('f') || t.starts_with("vn")) && !raw.ends_with('\\') {
+                return None;
+            }
         }
         if let Some(head) = raw.strip_suffix('\\') {
             joined.push_str(head);
             joined.push(' ');
-            continue;
+            return None;
         }
-        joined.push_str(raw);
-        let line = std::mem::take(&mut joined);
-        let record = line.split('#').next().unwrap_or("").to_string();
-        let Some(kind) = record.split_whitespace().next() else {
-            continue;
+        let line: Cow<str> = if joined.is_empty() {
+            Cow::Borrowed(raw)
+        } else {
+            joined.push_str(raw);
+            Cow::Owned(std::mem::take(&mut joined))
         };
-        let kind = match kind {
+        let record = match line {
+            Cow::Borrowed(l) => Cow::Borrowed(l.split('#').next().unwrap_or("")),
+            Cow::Owned(l) => Cow::Owned(l.split('#').next().unwrap_or("").to_string()),
+        };
+        let kind = match record.split_whitespace().next()? {
             "f" => "f",
             "vn" => "vn",
-            _ => continue,
+            _ => return None,
         };
-        out.push((start, kind, record));
-    }
-    out
+        Some((start, kind, record))
+    })
 }
 
 /// The first line of an OBJ file that tobj reads without complaint but
@@ -364,35 +398,37 @@ fn records(text: &str) -> Vec<(usize, &str, String)> {
 /// is in range; `None` if there is no such line.
 fn first_unusable_line(bytes: &[u8]) -> Option<(usize, String)> {
     let text = String::from_utf8_lossy(bytes);
-    let records = records(&text);
     // Every normal, in file order: (line, value).
-    let normals: Vec<(usize, [f32; 3])> = records
-        .iter()
+    let normals: Vec<(usize, [f32; 3])> = records(&text)
         .filter(|r| r.1 == "vn")
         .map(|(line, _, record)| {
             let mut n = [0.0f32; 3];
             for (slot, w) in n.iter_mut().zip(record.split_whitespace().skip(1)) {
                 *slot = w.parse().unwrap_or(f32::NAN);
             }
-            (*line, n)
+            (line, n)
         })
         .collect();
     let mut seen_normals = 0usize;
-    for (line, kind, record) in &records {
-        if *kind == "vn" {
+    for (line, kind, record) in records(&text) {
+        let line = &line;
+        if kind == "vn" {
             seen_normals += 1;
             continue;
         }
-        let corners: Vec<&str> = record.split_whitespace().skip(1).collect();
-        if corners.len() < 3 {
+        let corners = record.split_whitespace().skip(1);
+        let count = corners.clone().take(3).count();
+        if count < 3 {
             return Some((
                 *line,
                 format!(
-                    "a face needs at least 3 corners, has {}: `{}`",
-                    corners.len(),
+                    "a face needs at least 3 corners, has {count}: `{}`",
                     record.trim()
                 ),
             ));
+        }
+        if normals.is_empty() {
+            continue;
         }
         for corner in corners {
             let Some(part) = corner.split('/').nth(2).filter(|p| !p.is_empty()) else {
