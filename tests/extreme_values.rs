@@ -218,10 +218,12 @@ fn huge_and_tiny_vectors_mean_their_direction() {
     // The camera's up vector given huge: the same image.
     let up = lit("[0.0, -1.0, 1.0]", "[0.0, 2.0, 3.0]", "[0.0, 1e20, 0.0]");
     assert_eq!(render(&up), unit);
-    // A camera far out along its line of sight: `at - from` squared
-    // overflows f32; the scene must load (it used to be refused as
-    // "camera.at equals camera.from").
-    let far = lit("[0.0, -1.0, 1.0]", "[0.0, 0.0, 1e20]", "[0.0, 1.0, 0.0]");
+    // A camera looking at a point far along its line of sight: `at - from`
+    // squared overflows f32; the scene must load (it used to be refused as
+    // "camera.at equals camera.from"). `camera.from` itself is limited to
+    // 1e18 like every coordinate; `at` only gives a direction.
+    let far = lit("[0.0, -1.0, 1.0]", "[0.0, 0.0, 1e18]", "[0.0, 1.0, 0.0]")
+        .replace("at = [0.0, 0.0, 0.0]", "at = [0.0, 0.0, -3e38]");
     common::scene_from_str(&far, &Overrides::default());
 }
 
@@ -616,7 +618,8 @@ radiance = 1.0
 "#
         )
     };
-    for sigma in ["1e-38", "2e-38", "[0.5, 1e-20, 0.5]"] {
+    // (Below f32's normal range, 1.2e-38, a coefficient is refused as such.)
+    for sigma in ["2e-38", "1e-30", "[0.5, 1e-20, 0.5]"] {
         let e = voltrace::scene::build::from_str(
             &scene(sigma),
             &common::scenes_dir(),

@@ -1903,7 +1903,13 @@ fn check_failure(what: &str, out: &Output, expect: &[&str]) -> Result<String, St
     Ok(lines[0].to_string())
 }
 
-const SENTINEL: &[u8] = b"an existing output that a failed render must not touch";
+/// An existing output that a failed render must not touch: it starts with
+/// the format's magic number, since a file that is no such image is refused
+/// as an output before the scene is read.
+const SENTINEL_EXR: &[u8] =
+    b"\x76\x2f\x31\x01 an existing output that a failed render must not touch";
+const SENTINEL_PNG: &[u8] =
+    b"\x89PNG\r\n\x1a\n an existing preview that a failed render must not touch";
 
 #[test]
 fn the_base_scene_renders_without_warnings() {
@@ -1962,14 +1968,17 @@ fn every_broken_scene_gives_one_clear_error_and_touches_no_output() {
         }
         // An existing output (and its preview) must stay as it was.
         let existing = sub.join("existing.exr");
-        std::fs::write(&existing, SENTINEL).unwrap();
-        std::fs::write(sub.join("existing.png"), SENTINEL).unwrap();
+        std::fs::write(&existing, SENTINEL_EXR).unwrap();
+        std::fs::write(sub.join("existing.png"), SENTINEL_PNG).unwrap();
         let out = render(&scene, &existing, &[]);
         if let Err(e) = check_failure(c.name, &out, &expect) {
             failures.push(format!("(existing output) {e}"));
         }
-        for f in ["existing.exr", "existing.png"] {
-            if std::fs::read(sub.join(f)).unwrap() != SENTINEL {
+        for (f, sentinel) in [
+            ("existing.exr", SENTINEL_EXR),
+            ("existing.png", SENTINEL_PNG),
+        ] {
+            if std::fs::read(sub.join(f)).unwrap() != sentinel {
                 failures.push(format!("{}: {f} was modified", c.name));
             }
         }

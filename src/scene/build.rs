@@ -1183,9 +1183,9 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
     // Rays must start where f32 geometry works, like vertices (hostile
     // round 14c F5: an orthographic camera 1e20 wide started rays 5e19 from
     // the origin, and they "hit" a room they could not reach).
-    let limit = crate::geometry::mesh::MAX_COORDINATE as f64;
+    // Compared in f32, as vertices are: `1e18` itself is allowed.
     let far = c.from.iter().fold(0.0f64, |m, x| m.max(x.abs()));
-    if far > limit {
+    if far as f32 > crate::geometry::mesh::MAX_COORDINATE {
         return Err(KeyError::new(
             "camera.from",
             show(c.from),
@@ -1195,7 +1195,7 @@ fn camera(c: &CameraDesc, s: &RenderSettings) -> Result<Camera, KeyError> {
     if let Projection::Orthographic { half_width } = projection {
         let aspect = s.height as f64 / s.width as f64;
         let reach = far + half_width as f64 * (1.0 + aspect * aspect).sqrt();
-        if reach > limit {
+        if reach as f32 > crate::geometry::mesh::MAX_COORDINATE {
             return Err(KeyError::new(
                 "camera.width",
                 c.width.unwrap_or(2.0),
