@@ -87,12 +87,13 @@ fn wait(child: &mut Child) -> ExitStatus {
 fn old_outputs(d: &Path) -> [(PathBuf, Vec<u8>); 2] {
     let exr = d.join("out.exr");
     let png = d.join("out.png");
-    std::fs::write(&exr, b"an older render").unwrap();
-    std::fs::write(&png, b"its preview").unwrap();
-    [
-        (exr, b"an older render".to_vec()),
-        (png, b"its preview".to_vec()),
-    ]
+    // Each starts with its format's magic number: a file that is not such
+    // an image is never replaced (and refused as an output).
+    let older: &[u8] = b"\x76\x2f\x31\x01 an older render";
+    let preview: &[u8] = b"\x89PNG\r\n\x1a\n its preview";
+    std::fs::write(&exr, older).unwrap();
+    std::fs::write(&png, preview).unwrap();
+    [(exr, older.to_vec()), (png, preview.to_vec())]
 }
 
 #[test]
