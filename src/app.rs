@@ -271,11 +271,20 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
             || opts.checkpoint.is_some()
             || opts.resume.is_some()
             || opts.samples.is_some()
-            || opts.shard.is_some())
+            || opts.shard.is_some()
+            || opts.checkpoint_every_s.is_some()
+            || opts.pass_size.is_some())
     {
         return Err(usage(
             "--pixel takes all the samples of one pixel at once: --time-limit, --checkpoint, \
-             --resume, --samples and --shard do not apply to it",
+             --checkpoint-every, --resume, --samples, --shard and --samples-per-pass do not \
+             apply to it",
+        ));
+    }
+    if opts.pixel.is_some() && opts.no_timings {
+        return Err(usage(
+            "--pixel prints one pixel's estimate and writes no file: --no-timings (of the EXR \
+             header) does not apply to it",
         ));
     }
     if opts.resume.is_some()
@@ -613,6 +622,13 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     }
     let mut scene = load_scene(opts.scene.as_deref(), &opts.overrides)?;
     if let Some((x, y)) = opts.pixel {
+        if let Some(t) = scene.settings.time_limit_s {
+            eprintln!(
+                "warning: {}: render.time_limit = {t}: does not apply to --pixel, which takes \
+                 all the samples of its pixel",
+                scene.file.display()
+            );
+        }
         return pixel_command(&scene, x, y).map(|()| RenderStatus::Done);
     }
     if let Some(t) = opts.time_limit_s {

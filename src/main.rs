@@ -71,12 +71,12 @@ struct RenderArgs {
     /// writes no file, so --out and --crop do not apply.
     #[arg(long, value_parser = parse_pixel)]
     pixel: Option<(u32, u32)>,
-    /// No progress and no summary.
+    /// No progress and no summary (so not with --progress).
     #[arg(long, short)]
     quiet: bool,
     /// Progress report on stderr: bar (for people), json (one JSON line per
     /// pass, for programs) or none.
-    #[arg(long, value_parser = parse_progress, default_value = "bar")]
+    #[arg(long, value_parser = parse_progress, default_value = "bar", conflicts_with = "quiet")]
     progress: ProgressMode,
     /// Stop at the end of the pass that reaches this many seconds of
     /// rendering (overrides render.time_limit); --spp is the ceiling and

@@ -314,11 +314,20 @@ mod tests {
         assert!(d.contains("setting transmittance differs"), "{d}");
         assert!(d.contains("the seed differs (0 in x, 9 in y)"), "{d}");
         assert!(!d.contains("scene differs"), "{d}");
-        // The ray marcher's settings count only for the ray marcher.
-        let e = Identity::of(&scene(&Overrides {
-            raymarch_step: Some(0.5),
-            ..Default::default()
-        }));
+        // The ray marcher's settings count only for the ray marcher (given
+        // in the file: the `--step` flag is refused without the marcher).
+        let e = Identity::of(
+            &build::from_str(
+                &format!(
+                    "{}\n[raymarch]\nstep = 0.5\n",
+                    crate::scene::default::DEFAULT_SCENE
+                ),
+                Path::new("."),
+                Path::new("<default scene>"),
+                &Overrides::default(),
+            )
+            .unwrap(),
+        );
         assert_eq!(a.differences(&e, "x", "y"), None);
         let marcher = |step| {
             Identity::of(&scene(&Overrides {

@@ -173,10 +173,11 @@ pub fn from_str(text: &str, dir: &Path, file: &Path, overrides: &Overrides) -> R
         }
     })?;
     scene.file = file.to_path_buf();
-    scene.warnings = lint::warnings(&desc, &scene)
+    let lints: Vec<String> = lint::warnings(&desc, &scene)
         .iter()
         .map(|w| with_line(text, w))
         .collect();
+    scene.warnings.extend(lints);
     scene.setup_time_s = start.elapsed().as_secs_f64();
     Ok(scene)
 }
@@ -1001,6 +1002,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     let camera_medium = medium_ref("camera.medium", &desc.camera.medium, &medium_ids)?;
     let mut settings = settings;
     check_steps(&geometry, &media, &settings, ov)?;
+    let flag_warnings = super::flags::check(ov, &settings, &media)?;
     let marched = settings.integrator == IntegratorKind::RayMarch;
     settings.raymarch = raymarch::resolve(
         settings.raymarch,
@@ -1025,7 +1027,11 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
         medium_names,
         surface_starts: Vec::new(),
         setup_time_s: 0.0,
-        warnings: Vec::new(),
+        // Flags that change nothing here, `--seed 3: ...` (no file line).
+        warnings: flag_warnings
+            .iter()
+            .map(|w| format!("{} {}: {}", w.key, w.value, w.problem))
+            .collect(),
     };
     scene.surface_starts = super::offsets::surface_starts(&super::offsets::origin_offsets(&scene));
     check_camera_off_surfaces(&scene)?;

@@ -6,6 +6,7 @@ pub mod build;
 pub mod de;
 pub mod default;
 pub mod desc;
+pub mod flags;
 pub mod key_path;
 pub mod limits;
 pub mod lint;
