@@ -418,6 +418,122 @@ fn check_estimators(key: &str, e: &EstimatorDesc) -> Result<(), KeyError> {
     Ok(())
 }
 
+/// The first key of `overrides` (a `scene_overrides` table, at `key`) that
+/// the study sets itself for a render of `est` under `render`, so that it
+/// would be overruled without a word (hostile round 14c F13: a
+/// configuration's `scene_overrides.render.spp` or `.integrator` was
+/// silently replaced by the budget's or the configuration's own key).
+/// `by` names the part of the study file that `est` comes from.
+fn overruled_key(
+    key: &str,
+    overrides: &toml::Table,
+    est: &EstimatorDesc,
+    by: &str,
+    render: &RenderDesc,
+) -> Result<(), KeyError> {
+    let set = |table: &str, k: &str| {
+        overrides
+            .get(table)
+            .and_then(|t| t.as_table())
+            .and_then(|t| t.get(k))
+    };
+    let study = "the study sets every render's";
+    let rules: [(&str, &str, Option<String>); 13] = [
+        (
+            "render",
+            "spp",
+            Some(format!("{study} spp (budget, reference)")),
+        ),
+        (
+            "render",
+            "seed",
+            Some(format!("{study} seed (budget.seed, reference.seed)")),
+        ),
+        (
+            "render",
+            "time_limit",
+            Some(format!(
+                "{study} length (budget); a time limit would cut it short"
+            )),
+        ),
+        (
+            "render",
+            "integrator",
+            est.integrator
+                .as_ref()
+                .map(|_| format!("{by}.integrator sets it")),
+        ),
+        (
+            "render",
+            "free_flight",
+            est.free_flight
+                .as_ref()
+                .map(|_| format!("{by}.free_flight sets it")),
+        ),
+        (
+            "render",
+            "transmittance",
+            est.transmittance
+                .as_ref()
+                .map(|_| format!("{by}.transmittance sets it")),
+        ),
+        (
+            "render",
+            "march_step",
+            est.march_step.map(|_| format!("{by}.march_step sets it")),
+        ),
+        (
+            "raymarch",
+            "step",
+            est.raymarch_step
+                .map(|_| format!("{by}.raymarch_step sets it")),
+        ),
+        (
+            "raymarch",
+            "rule",
+            est.raymarch_rule
+                .as_ref()
+                .map(|_| format!("{by}.raymarch_rule sets it")),
+        ),
+        (
+            "render",
+            "width",
+            render
+                .resolution
+                .map(|_| "render.resolution sets it".into()),
+        ),
+        (
+            "render",
+            "height",
+            render
+                .resolution
+                .map(|_| "render.resolution sets it".into()),
+        ),
+        (
+            "render",
+            "max_depth",
+            (render.max_depth.is_some() || render.single_scattering.is_some())
+                .then(|| "the study's [render] sets the depth".into()),
+        ),
+        (
+            "render",
+            "single_scattering",
+            (render.max_depth.is_some() || render.single_scattering.is_some())
+                .then(|| "the study's [render] sets the depth".into()),
+        ),
+    ];
+    for (table, k, why) in rules {
+        if let (Some(v), Some(why)) = (set(table, k), why) {
+            return Err(KeyError::new(
+                format!("{key}.{table}.{k}"),
+                v,
+                format!("would be overruled: {why}; leave it out of scene_overrides"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 impl StudyDesc {
     /// Checks values serde cannot: ladders, names, ranges. Errors name the key.
     pub fn check(&self) -> Result<(), KeyError> {
@@ -582,7 +698,37 @@ impl StudyDesc {
                 return Err(KeyError::new(format!("{key}.name"), &c.name, "duplicated"));
             }
             check_estimators(&key, &c.estimators())?;
+            let est = c.estimators();
+            overruled_key(
+                &format!("{key}.scene_overrides"),
+                &c.scene_overrides,
+                &est,
+                &key,
+                &self.render,
+            )?;
+            overruled_key(
+                "scene_overrides",
+                &self.scene_overrides,
+                &est,
+                &key,
+                &self.render,
+            )?;
         }
+        let reference = self.reference.estimators();
+        overruled_key(
+            "scene_overrides",
+            &self.scene_overrides,
+            &reference,
+            "reference",
+            &self.render,
+        )?;
+        overruled_key(
+            "reference.scene_overrides",
+            &reference.scene_overrides,
+            &reference,
+            "reference",
+            &self.render,
+        )?;
         if let Some(v) = self.images.budget {
             let (_, ladder) = self.budget.ladder();
             if !ladder.contains(&v) {
@@ -715,6 +861,75 @@ transmittance = "ratio"
         assert_eq!(d.configurations[0].transmittance.as_deref(), Some("ratio"));
         assert_eq!(d.image_point(), 1);
         assert_eq!(d.budget.seed_of(1, 2), 1 + 3 + 2);
+    }
+
+    /// Hostile round 14c F13: scene overrides the study replaces anyway.
+    #[test]
+    fn scene_overrides_the_study_would_overrule_are_refused() {
+        let config = |extra: &str| {
+            MIN.replace(
+                "transmittance = \"ratio\"\n",
+                &format!("transmittance = \"ratio\"\n{extra}\n"),
+            )
+        };
+        for (extra, key) in [
+            (
+                "scene_overrides = { render = { spp = 64 } }",
+                "configurations[0].scene_overrides.render.spp = 64: would be overruled",
+            ),
+            (
+                "scene_overrides = { render = { seed = 3 } }",
+                "configurations[0].scene_overrides.render.seed = 3",
+            ),
+            (
+                "scene_overrides = { render = { time_limit = 3.0 } }",
+                "configurations[0].scene_overrides.render.time_limit",
+            ),
+            (
+                "scene_overrides = { render = { transmittance = \"delta\" } }",
+                "configurations[0].transmittance sets it",
+            ),
+        ] {
+            let e = parse(&config(extra)).unwrap_err();
+            assert!(
+                e.starts_with("configurations[0].scene_overrides.render.")
+                    && e.contains("would be overruled")
+                    && e.contains(key),
+                "{extra}: {e}"
+            );
+        }
+        // The study's own table, against a configuration's key.
+        let e = parse(&MIN.replace(
+            "[reference]",
+            "[scene_overrides]\nrender = { transmittance = \"delta\" }\n[reference]",
+        ))
+        .unwrap_err();
+        assert!(
+            e.starts_with("scene_overrides.render.transmittance = \"delta\": would be overruled: configurations[0].transmittance"),
+            "{e}"
+        );
+        // ... and against the raymarch reference's step.
+        let e = parse(&MIN.replace(
+            "[reference]",
+            "[scene_overrides]\nraymarch = { step = 0.5 }\n[reference]",
+        ))
+        .unwrap_err();
+        assert!(e.contains("reference.raymarch_step sets it"), "{e}");
+        let e = parse(&MIN.replace(
+            "scene = \"a.toml\"",
+            "scene = \"a.toml\"\n[render]\nresolution = [8, 8]\n[scene_overrides]\nrender = { width = 4 }",
+        ))
+        .unwrap_err();
+        assert!(e.contains("render.resolution sets it"), "{e}");
+        // What the study does not set is kept.
+        parse(&config(
+            "scene_overrides = { render = { jitter = false, distance_sampling = \"mis\" } }",
+        ))
+        .unwrap();
+        parse(&config(
+            "scene_overrides = { render = { integrator = \"volpath\" } }",
+        ))
+        .unwrap();
     }
 
     #[test]
