@@ -693,17 +693,56 @@ pub fn read_exr(path: &Path) -> Result<(Image, Vec<(String, String)>), Error> {
     let vr = find(channels::VARIANCE_R).unwrap_or_else(zeros);
     let vg = find(channels::VARIANCE_G).unwrap_or_else(zeros);
     let vb = find(channels::VARIANCE_B).unwrap_or_else(zeros);
-    let count = |c: Option<Vec<f32>>| -> Vec<u32> {
-        c.map(|v| v.into_iter().map(|x| x as u32).collect())
-            .unwrap_or_else(|| vec![0; n])
+    // A variance is >= 0 (+inf where a render's values overflowed f32); a
+    // negative or NaN one would pass into z-scores and error bars as a
+    // number (it read as a tighter or NaN error bar before).
+    for (name, v) in [
+        (channels::VARIANCE_R, &vr),
+        (channels::VARIANCE_G, &vg),
+        (channels::VARIANCE_B, &vb),
+    ] {
+        if let Some(i) = v.iter().position(|x| x.is_nan() || *x < 0.0) {
+            return Err(file_error(
+                path,
+                format!(
+                    "channel '{name}' at pixel ({}, {}) is {}: a variance must be >= 0",
+                    i % w,
+                    i / w,
+                    v[i]
+                ),
+            ));
+        }
+    }
+    // Counts are whole numbers >= 0 (`as u32` would turn -3 or NaN into 0
+    // and 2.5 into 2 without a word).
+    let count = |name: &str| -> Result<Vec<u32>, Error> {
+        let Some(v) = find(name) else {
+            return Ok(vec![0; n]);
+        };
+        match v
+            .iter()
+            .position(|x| !(*x >= 0.0 && x.fract() == 0.0 && *x <= u32::MAX as f32))
+        {
+            Some(i) => Err(file_error(
+                path,
+                format!(
+                    "channel '{name}' at pixel ({}, {}) is {}: a count must be a whole number \
+                     >= 0",
+                    i % w,
+                    i / w,
+                    v[i]
+                ),
+            )),
+            None => Ok(v.into_iter().map(|x| x as u32).collect()),
+        }
     };
     let image = Image {
         width: w as u32,
         height: h as u32,
         mean: (0..n).map(|i| [r[i], g[i], b[i]]).collect(),
         variance: (0..n).map(|i| [vr[i], vg[i], vb[i]]).collect(),
-        samples: count(find(channels::SAMPLES)),
-        nonfinite: count(find(channels::NONFINITE)),
+        samples: count(channels::SAMPLES)?,
+        nonfinite: count(channels::NONFINITE)?,
     };
     image.check().map_err(|m| file_error(path, m))?;
     let mut attrs = BTreeMap::new();

@@ -260,3 +260,53 @@ fn nan_times_leave_the_timing_attributes_out() {
     );
     assert!(attrs.iter().any(|(k, _)| k == attributes::SEED));
 }
+
+/// An input EXR whose variance layer is negative or NaN, or whose counts are
+/// not whole numbers >= 0, is refused naming the channel and the pixel: they
+/// went into z-scores and error bars as numbers (a negative variance read
+/// as a tighter error bar; a count of -3 as 0).
+#[test]
+fn an_exr_with_a_negative_variance_or_a_broken_count_is_refused() {
+    let d = dir("bad_layers");
+    for (value, shown) in [(-1.0f32, "-1"), (f32::NAN, "NaN")] {
+        let path = d.join("bad.exr");
+        let mut im = image();
+        im.variance[7 + 2] = [0.0, value, 0.0];
+        write_exr(&path, &im, &meta()).unwrap();
+        let e = read_exr(&path).map(|_| ()).unwrap_err().to_string();
+        assert!(
+            e.contains("bad.exr")
+                && e.contains("variance.G")
+                && e.contains("(2, 1)")
+                && e.contains(shown),
+            "{e}"
+        );
+    }
+    // Counts, written straight with the exr crate: -3, 2.5, NaN.
+    use exr::prelude::*;
+    for (value, shown) in [(-3.0f32, "-3"), (2.5, "2.5"), (f32::NAN, "NaN")] {
+        let path = d.join("counts.exr");
+        let (w, h) = (4usize, 3usize);
+        let plane = |v: f32| FlatSamples::F32(vec![v; w * h]);
+        let mut samples = vec![4.0f32; w * h];
+        samples[5] = value;
+        let channels = AnyChannels::sort(
+            vec![
+                AnyChannel::new("R", plane(0.5)),
+                AnyChannel::new("G", plane(0.5)),
+                AnyChannel::new("B", plane(0.5)),
+                AnyChannel::new("samples", FlatSamples::F32(samples)),
+            ]
+            .into(),
+        );
+        exr::prelude::Image::from_channels((w, h), channels)
+            .write()
+            .to_file(&path)
+            .unwrap();
+        let e = read_exr(&path).map(|_| ()).unwrap_err().to_string();
+        assert!(
+            e.contains("'samples'") && e.contains("(1, 1)") && e.contains(shown),
+            "{e}"
+        );
+    }
+}
