@@ -328,6 +328,12 @@ fn bad_study_files_name_the_file_and_key() {
             "configurations[1].medium_overrides.smoke",
         ),
         (STUDY.replace("name = \"march-coarse\"", "name = \"ratio\""), "configurations[1].name = ratio: duplicated"),
+        // A key the configuration's estimator never reads (round 14c F4),
+        // named as the study file names it, not as the flag.
+        (
+            STUDY.replace("transmittance = \"ray-march\"", "transmittance = \"ratio\""),
+            "configurations[1]: march_step 4: is the step of the ray-march transmittance",
+        ),
     ];
     for (i, (text, key)) in cases.iter().enumerate() {
         let f = setup(&format!("bad{i}"), text);
@@ -344,6 +350,7 @@ fn bad_study_files_name_the_file_and_key() {
         .unwrap_or_else(|| panic!("case {i} was accepted"))
         .to_string();
         assert!(e.contains("tiny.toml") && e.contains(key), "case {i}: {e}");
+        assert!(!e.contains("--"), "case {i} names a flag: {e}");
     }
 }
 

@@ -204,8 +204,31 @@ impl Study {
             ..Overrides::default()
         };
         crate::scene::build::from_str(&text, folder(&self.scene_file), &self.scene_file, &ov)
-            .map_err(|e| fail(format!("{key}: {e}")))
+            .map_err(|e| fail(format!("{key}: {}", in_study_terms(&e.to_string()))))
     }
+}
+
+/// A scene error as the study file says it: the study's keys stand where
+/// the scene builder names the command-line flags they are passed as
+/// (`--march-step 0.1: ...` is the configuration's `march_step`).
+fn in_study_terms(message: &str) -> String {
+    // Longest first: `--march-step` before `--step`.
+    const TERMS: [(&str, &str); 9] = [
+        ("--single-scattering", "render.single_scattering"),
+        ("--transmittance", "transmittance"),
+        ("--free-flight", "free_flight"),
+        ("--march-step", "march_step"),
+        ("--integrator", "integrator"),
+        ("--resolution", "render.resolution"),
+        ("--max-depth", "render.max_depth"),
+        ("--step", "raymarch_step"),
+        ("--rule", "raymarch_rule"),
+    ];
+    let mut out = message.to_string();
+    for (flag, key) in TERMS {
+        out = out.replace(flag, key);
+    }
+    out
 }
 
 /// `integrator, free flight, transmittance` of an estimator description.
