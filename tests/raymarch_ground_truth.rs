@@ -148,7 +148,10 @@ fn measure_defaults() {
         if !only.is_empty() && !only.split(',').any(|s| s == name) {
             continue;
         }
-        let text = with_raymarch(&shipped(name), &format!("subpixels = 1\n{extra}"));
+        let text = with_raymarch(
+            &shipped(name),
+            &format!("subpixels = 1\nedge_levels = 0\n{extra}"),
+        );
         let text = dedupe_raymarch(&text);
         let ov = small(w, h);
         let (rm, (em, ex, mm, mx, t, te)) = honesty(&text, &ov);
@@ -162,7 +165,9 @@ fn measure_defaults() {
 // ---- the estimate is honest ------------------------------------------------
 
 /// A unit box of medium behind a null boundary over a diffuse floor, lit by
-/// `light` ("area", "directional" or "environment").
+/// `light` ("area", "directional" or "environment"). One ray per pixel and
+/// no edge refinement: these tests are of the quadrature along rays (the
+/// pixel integration is tests/raymarch_edges.rs).
 fn box_scene(medium: &str, light: &str) -> String {
     let light = match light {
         "area" => {
@@ -183,6 +188,7 @@ height = 8
 integrator = "raymarch"
 [raymarch]
 subpixels = 1
+edge_levels = 0
 [camera]
 from = [0.3, 0.4, 3.0]
 at = [0.0, -0.1, 0.0]
@@ -557,7 +563,13 @@ fn environment_step_convergence() {
 #[test]
 fn the_defaults_reach_1e3_on_the_area_lit_shipped_scenes() {
     for name in ["fog-box", "cornell"] {
-        let text = dedupe_raymarch(&with_raymarch(&shipped(name), "subpixels = 1"));
+        let text = dedupe_raymarch(&with_raymarch(
+            &shipped(name),
+            "subpixels = 1\nedge_levels = 0",
+        ));
+        // The quadrature along rays (step, directions, light points); the
+        // pixel integration at edges, which at 16 x 16 dominates the
+        // estimate (a fifth of the pixels are edges), is tests/raymarch_edges.rs.
         let (_, out) = render(&text, &small(16, 16));
         let e = out.raymarch_error.unwrap();
         eprintln!(

@@ -103,6 +103,10 @@ pub struct RayMarchSettings {
     pub exact_light_transmittance: bool,
     /// Sub-pixel grid size per axis.
     pub subpixels: u32,
+    /// Levels of edge refinement of a sub-pixel cell (see [`raymarch`],
+    /// "Pixels"): a cell whose probes disagree is split 2 x 2, at most this
+    /// many times.
+    pub edge_levels: u32,
     /// Quadrature points per axis on each area-light triangle.
     pub light_points: u32,
     /// Directions integrating the environment light.

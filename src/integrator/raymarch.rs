@@ -1,8 +1,9 @@
 //! The deterministic ray marcher (`raymarch`): the ground truth for single
 //! scattering.
 //!
-//! No random numbers are used. Each pixel is the mean of an `n x n` grid of
-//! sub-pixel rays through the cell centres (`raymarch.subpixels`). Along a
+//! No random numbers are used. Each pixel is the mean over an `n x n` grid
+//! of sub-pixel cells (`raymarch.subpixels`), each valued as the section
+//! "Pixels" below says. Along a
 //! camera ray, each medium segment is cut into equal steps no longer than
 //! `raymarch.step`, and the in-scattered and emitted radiance
 //! `T(t) (sigma_s(t) L_s(t) + sigma_a(t) L_e)` is integrated with the chosen
@@ -32,6 +33,41 @@
 //! would need a sphere of directions at every step), so the scene loader
 //! refuses the marcher for such media (`refuse_scattered_emission` in
 //! `scene::build`) instead of returning the directly seen emission alone.
+//!
+//! ## Pixels
+//!
+//! The marcher's pixel is the area average of the radiance over the pixel
+//! (a box filter), the quantity Monte Carlo with jittered sub-pixel
+//! positions estimates, as a pbrt or Mitsuba user comparing against it
+//! expects. A fixed grid of cell centres is a second-order rule where the
+//! radiance is smooth across the pixel, but only first order where it jumps
+//! (a silhouette, a surface edge, an emitter's border, a sharp shadow): a
+//! 2 x 2 grid read edge pixels of a medium box 5.6% off Monte Carlo (z =
+//! +106, hostile round 14b) while the error estimate, which used the same
+//! grid in both its renders, said 3.5 times less. So each cell is probed at
+//! its centre and corners for a [`Signature`] of what the ray sees (the
+//! surfaces it crosses up to the first opaque one, that surface's flat
+//! normal, and which point and directional lights are blocked there: the
+//! things across which the radiance jumps; media are left out, since the
+//! integral along a ray is continuous in the ray). A cell whose probes
+//! agree is valued by its centre ray; one whose probes disagree is split
+//! 2 x 2 and each quarter is valued the same way, down to
+//! `raymarch.edge_levels` splits (default 4: cells of `1 / (16 n)` pixel at
+//! edges), adaptive quadrature in the spirit of Whitted's adaptive
+//! supersampling (Whitted 1980, "An improved illumination model for shaded
+//! display", CACM 23(6)), here on what the rays see rather than their
+//! colours, which keeps it deterministic and free of a colour tolerance. It
+//! depends only on the pixel and cell, not on threads or passes. At an edge
+//! the rule stays first order in the leaf size (each level roughly halves
+//! the error, erratically with the edge's position against the leaves): the
+//! error estimate's coarse companion uses one level less, so the estimate
+//! includes the pixel-integration error at edges
+//! ([`super::raymarch_error`]). Not detected: a feature that falls between
+//! the probes of a cell (thinner than `1 / n` pixel at the base level), and
+//! the smooth part's second-order error; neither is in the estimate. A cell
+//! costs five probes (closest-hit walks, plus a shadow ray per point or
+//! directional light) besides its march, and an edge cell four more per
+//! split and a march per quarter.
 //!
 //! ## Termination
 //!
@@ -181,9 +217,12 @@ pub fn resolve(
     Ok(rm)
 }
 
-/// Sub-pixel sample `s` (of `subpixels^2`) of pixel `(x, y)`: the ray through
-/// the centre of cell `(s % n, s / n)` of the pixel's `n x n` grid, marched
-/// with settings `rm`.
+/// Sub-pixel sample `s` (of `subpixels^2`) of pixel `(x, y)`: the mean
+/// radiance over cell `(s % n, s / n)` of the pixel's `n x n` grid, marched
+/// with settings `rm`: the ray through the cell's centre, or, where the
+/// cell's probes disagree on what they see, the mean of its four quarters,
+/// each valued the same way, down to `rm.edge_levels` splits (module docs,
+/// "Pixels").
 pub fn pixel_sample(
     scene: &Scene,
     rm: &RayMarchSettings,
@@ -194,11 +233,184 @@ pub fn pixel_sample(
 ) -> Rgb {
     let n = rm.subpixels;
     let (i, j) = (s % n, (s / n) % n);
-    let film = Vec2::new(
-        x as f32 + (i as f32 + 0.5) / n as f32,
-        y as f32 + (j as f32 + 0.5) / n as f32,
+    let size = 1.0 / n as f64;
+    let (x0, y0) = (x as f64 + i as f64 * size, y as f64 + j as f64 * size);
+    let cell = Cell { x0, y0, size };
+    if rm.edge_levels == 0 {
+        return radiance_with(scene, rm, cell.ray(scene, 0.5, 0.5), counters);
+    }
+    let mut probe = |u: f64, v: f64| signature(scene, cell.ray(scene, u, v), counters);
+    let corners = [
+        probe(0.0, 0.0),
+        probe(1.0, 0.0),
+        probe(0.0, 1.0),
+        probe(1.0, 1.0),
+    ];
+    cell_mean(scene, rm, cell, corners, rm.edge_levels, counters).as_vec3()
+}
+
+/// A square of the film, `[x0, x0 + size] x [y0, y0 + size]` in pixels.
+#[derive(Clone, Copy)]
+struct Cell {
+    x0: f64,
+    y0: f64,
+    size: f64,
+}
+
+impl Cell {
+    /// The camera ray through the point `(u, v)` of the cell (in `[0, 1]^2`).
+    fn ray(&self, scene: &Scene, u: f64, v: f64) -> Ray {
+        let film = Vec2::new(
+            (self.x0 + u * self.size) as f32,
+            (self.y0 + v * self.size) as f32,
+        );
+        scene.camera.ray(film)
+    }
+
+    /// Quarter `(a, b)` (each 0 or 1).
+    fn quarter(&self, a: u32, b: u32) -> Cell {
+        let half = 0.5 * self.size;
+        Cell {
+            x0: self.x0 + a as f64 * half,
+            y0: self.y0 + b as f64 * half,
+            size: half,
+        }
+    }
+}
+
+/// The mean radiance over `cell`, whose corner probes are `corners`
+/// (`(0, 0), (1, 0), (0, 1), (1, 1)`): the centre ray's radiance if the
+/// centre's probe agrees with all four (or no `levels` are left), else the
+/// mean over the four quarters, each by this rule with one level less.
+fn cell_mean(
+    scene: &Scene,
+    rm: &RayMarchSettings,
+    cell: Cell,
+    corners: [Signature; 4],
+    levels: u32,
+    counters: &mut Counters,
+) -> DVec3 {
+    let centre_ray = cell.ray(scene, 0.5, 0.5);
+    if levels == 0 {
+        return radiance_with(scene, rm, centre_ray, counters).as_dvec3();
+    }
+    let c = signature(scene, centre_ray, counters);
+    if corners.iter().all(|k| k.agrees(&c)) {
+        return radiance_with(scene, rm, centre_ray, counters).as_dvec3();
+    }
+    let mut probe = |u: f64, v: f64| signature(scene, cell.ray(scene, u, v), counters);
+    let (top, left, right, bottom) = (
+        probe(0.5, 0.0),
+        probe(0.0, 0.5),
+        probe(1.0, 0.5),
+        probe(0.5, 1.0),
     );
-    radiance_with(scene, rm, scene.camera.ray(film), counters)
+    let [c00, c10, c01, c11] = corners;
+    let quarters = [
+        (0, 0, [c00, top, left, c]),
+        (1, 0, [top, c10, c, right]),
+        (0, 1, [left, c, c01, bottom]),
+        (1, 1, [c, right, bottom, c11]),
+    ];
+    let mut sum = DVec3::ZERO;
+    for (a, b, k) in quarters {
+        sum += cell_mean(scene, rm, cell.quarter(a, b), k, levels - 1, counters);
+    }
+    0.25 * sum
+}
+
+/// Largest `1 - dot` between the geometric normals of two flat-shaded hits
+/// on one mesh that count as the same plane (about 0.08 degrees: the two
+/// triangles of a quad agree, the faces of a box do not).
+const SAME_PLANE: f32 = 1e-6;
+
+/// What a camera ray sees, as far as it decides where the marched radiance
+/// may jump from one ray to the next: the surfaces it crosses (mesh and
+/// side, through null boundaries) up to the first opaque one or its escape;
+/// at that surface, which point and directional lights are blocked (their
+/// shadows are sharp), and the geometric normal where the mesh has no
+/// shading normals (a crease between flat faces). The media along the way
+/// are not part of it: the integral along a ray changes continuously as the
+/// ray moves, also across shadow volumes and density edges.
+#[derive(Clone, Copy, Debug)]
+struct Signature {
+    /// A hash of the crossings and blocked lights.
+    path: u64,
+    /// The opaque hit's geometric normal, where it is flat-shaded.
+    flat_normal: Option<Vec3>,
+}
+
+impl Signature {
+    fn agrees(&self, other: &Signature) -> bool {
+        self.path == other.path
+            && match (self.flat_normal, other.flat_normal) {
+                (None, None) => true,
+                (Some(a), Some(b)) => a.dot(b) >= 1.0 - SAME_PLANE,
+                _ => false,
+            }
+    }
+}
+
+/// One step of the hash of a [`Signature`] (FNV-1a's prime on whole words).
+fn mix(h: u64, v: u64) -> u64 {
+    (h ^ v).wrapping_mul(0x0000_0100_0000_01b3).rotate_left(17)
+}
+
+/// The [`Signature`] of a camera ray: the geometry of [`radiance_with`]'s
+/// walk (same crossings, same spawn points) without its marching.
+fn signature(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Signature {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut medium = scene.camera_medium;
+    let mut mismatches = 0;
+    for _ in 0..256 {
+        counters.rays += 1;
+        let Some(hit) = scene.geometry.intersect(&ray, 0.0, f32::INFINITY) else {
+            return Signature {
+                path: mix(h, u64::MAX),
+                flat_normal: None,
+            };
+        };
+        let back = ray.d.dot(hit.ng) > 0.0;
+        h = mix(h, ((hit.mesh as u64) << 1) | back as u64);
+        if scene.surfaces[hit.mesh as usize].material == Material::Null {
+            medium = scene.medium_after(&hit, ray.d, medium, &mut mismatches);
+            ray = Ray::new(scene.spawn(&hit, ray.d, medium).o, ray.d);
+            continue;
+        }
+        for (k, light) in scene.lights.iter().enumerate() {
+            let (d, end) = match light {
+                Light::Point { position, .. } => {
+                    let to = *position - hit.p;
+                    let dist = to.length();
+                    if dist == 0.0 {
+                        continue;
+                    }
+                    (to / dist, None)
+                }
+                Light::Directional { direction, .. } => (-*direction, Some(f32::INFINITY)),
+                _ => continue,
+            };
+            let o = scene.spawn(&hit, d, medium);
+            let end = match (end, light) {
+                (None, Light::Point { position, .. }) => ShadowEnd::Point {
+                    dist: (*position - o.o).dot(d),
+                    at: *position,
+                },
+                _ => ShadowEnd::Distance(f32::INFINITY),
+            };
+            let through = |_: u32, _: &Ray, _: f32, _: &mut Counters| Rgb::ONE;
+            let t = walk_transmittance(scene, o, d, end, medium, counters, through);
+            h = mix(h, ((k as u64) << 1) | (t == Rgb::ZERO) as u64);
+        }
+        return Signature {
+            path: h,
+            flat_normal: (hit.ns == hit.ng).then_some(hit.ng),
+        };
+    }
+    Signature {
+        path: mix(h, u64::MAX - 1),
+        flat_normal: None,
+    }
 }
 
 /// Radiance along a camera ray, deterministically, with the scene's settings.

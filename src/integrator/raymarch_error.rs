@@ -3,15 +3,20 @@
 //! The ray-marched image is a deterministic quadrature of single scattering:
 //! its error comes from the step along camera rays (and along shadow rays
 //! with `light_transmittance = "march"`), from the fixed set of environment
-//! directions and from the fixed points on area lights. The sub-pixel grid is
-//! not part of it (both images below use the same grid: the estimate is of
-//! the error against the exact single scattering through those sub-pixel
-//! positions).
+//! directions, from the fixed points on area lights, and from the pixel
+//! integration at edges (the levels of edge refinement, `raymarch.edge_levels`;
+//! module docs of [`super::raymarch`], "Pixels"). Before round 15 the pixel
+//! integration was left out (both renders used the same sub-pixel grid): at
+//! silhouette pixels the error was 3.5 times the estimate (hostile round 14b).
+//! The base grid's error where the radiance is smooth is still not part of
+//! it.
 //!
 //! **How.** After the image (the *fine* render, the one kept) a *coarse
 //! companion* of the whole image is rendered with every quadrature coarser at
-//! once: twice the step, a quarter of the environment directions and half the
-//! area-light points per edge (a quarter of the points); see
+//! once: twice the step, a quarter of the environment directions, half the
+//! area-light points per edge (a quarter of the points) and one level of edge
+//! refinement less (leaves twice as large: the edge error, first order in the
+//! leaf size, about doubles); see
 //! [`coarse_settings`]. The estimate is the difference `|fine - coarse|`,
 //! pixel by pixel and channel by channel. It costs about an eighth of the
 //! fine render under an environment light, a quarter to a half otherwise.
@@ -60,6 +65,8 @@ pub struct QuadratureError {
     pub coarse_environment_directions: u32,
     /// Area-light points per edge of the coarse companion.
     pub coarse_light_points: u32,
+    /// Edge-refinement levels of the coarse companion.
+    pub coarse_edge_levels: u32,
     /// Wall-clock time of the companion render, seconds.
     pub time_s: f64,
     /// Steps the companion took along camera rays.
@@ -71,10 +78,12 @@ impl QuadratureError {
     pub fn summary_line(&self) -> String {
         format!(
             "raymarch quadrature error (estimated against step {}, {} environment directions, \
-             {} light points per edge, {:.3} s): mean {:.2e}, max {:.2e} at pixel ({}, {})",
+             {} light points per edge, {} edge levels, {:.3} s): mean {:.2e}, max {:.2e} at \
+             pixel ({}, {})",
             self.coarse_step,
             self.coarse_environment_directions,
             self.coarse_light_points,
+            self.coarse_edge_levels,
             self.time_s,
             self.mean_relative,
             self.max_relative,
@@ -85,30 +94,33 @@ impl QuadratureError {
 
     /// The value of the EXR header attribute `voltrace.raymarch_error`:
     /// `mean=<e> max=<e> pixel=<x>,<y> coarse_step=<h> coarse_directions=<n>
-    /// coarse_light_points=<k>`.
+    /// coarse_light_points=<k> coarse_edge_levels=<l>`.
     pub fn header_value(&self) -> String {
         format!(
-            "mean={:.4e} max={:.4e} pixel={},{} coarse_step={} coarse_directions={} coarse_light_points={}",
+            "mean={:.4e} max={:.4e} pixel={},{} coarse_step={} coarse_directions={} coarse_light_points={} coarse_edge_levels={}",
             self.mean_relative,
             self.max_relative,
             self.worst_pixel.0,
             self.worst_pixel.1,
             self.coarse_step,
             self.coarse_environment_directions,
-            self.coarse_light_points
+            self.coarse_light_points,
+            self.coarse_edge_levels
         )
     }
 }
 
 /// The coarse companion's settings: twice the step, a quarter of the
 /// environment directions, half the area-light points per edge (each at
-/// least 1), everything else as in `fine`.
+/// least 1), one level of edge refinement less (none below 0), everything
+/// else as in `fine`.
 pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     RayMarchSettings {
         step: 2.0 * fine.step,
         max_step_depth: 2.0 * fine.max_step_depth,
         environment_directions: (fine.environment_directions / 4).max(1),
         light_points: (fine.light_points / 2).max(1),
+        edge_levels: fine.edge_levels.saturating_sub(1),
         error_estimate: false,
         ..*fine
     }
@@ -120,7 +132,28 @@ pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
 pub fn estimate(scene: &Scene, fine: &Image) -> QuadratureError {
     let start = Instant::now();
     let rm = coarse_settings(&scene.settings.raymarch);
-    let (w, h) = (fine.width, fine.height);
+    let w = fine.width;
+    let (coarse, march_steps) = companion(scene, w, fine.height);
+    let (mean_relative, max_relative, worst) = compare(fine, &coarse);
+    QuadratureError {
+        mean_relative,
+        max_relative,
+        worst_pixel: ((worst % w as usize) as u32, (worst / w as usize) as u32),
+        coarse_step: rm.step,
+        coarse_environment_directions: rm.environment_directions,
+        coarse_light_points: rm.light_points,
+        coarse_edge_levels: rm.edge_levels,
+        time_s: start.elapsed().as_secs_f64(),
+        march_steps,
+    }
+}
+
+/// The coarse companion ([`coarse_settings`]) of the scene's whole image
+/// (`w x h` pixels), row-major, and the steps it took along camera rays.
+/// Deterministic: each pixel is computed on its own, whatever the number of
+/// threads.
+pub fn companion(scene: &Scene, w: u32, h: u32) -> (Vec<[f64; 3]>, u64) {
+    let rm = coarse_settings(&scene.settings.raymarch);
     let n = scene.settings.raymarch.subpixels.pow(2);
     let rows: Vec<(Vec<[f64; 3]>, u64)> = (0..h)
         .into_par_iter()
@@ -142,18 +175,7 @@ pub fn estimate(scene: &Scene, fine: &Image) -> QuadratureError {
         })
         .collect();
     let march_steps = rows.iter().map(|r| r.1).sum();
-    let coarse: Vec<[f64; 3]> = rows.into_iter().flat_map(|r| r.0).collect();
-    let (mean_relative, max_relative, worst) = compare(fine, &coarse);
-    QuadratureError {
-        mean_relative,
-        max_relative,
-        worst_pixel: ((worst % w as usize) as u32, (worst / w as usize) as u32),
-        coarse_step: rm.step,
-        coarse_environment_directions: rm.environment_directions,
-        coarse_light_points: rm.light_points,
-        time_s: start.elapsed().as_secs_f64(),
-        march_steps,
-    }
+    (rows.into_iter().flat_map(|r| r.0).collect(), march_steps)
 }
 
 /// `(sum |f - c| / sum |f|, max |f - c| / max(|f|, mean |f|), index of the

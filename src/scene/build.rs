@@ -445,6 +445,7 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
             rule,
             exact_light_transmittance,
             subpixels: count("raymarch.subpixels", m.subpixels, 1)?,
+            edge_levels: count("raymarch.edge_levels", m.edge_levels, 0)?,
             light_points: count("raymarch.light_points", m.light_points, 1)?,
             environment_directions: count(
                 "raymarch.environment_directions",
@@ -469,6 +470,12 @@ fn check_raymarch_counts(m: &RayMarchSettings) -> Result<(), KeyError> {
             m.subpixels,
             limits::MAX_SUBPIXELS,
             "subpixels^2 rays per pixel",
+        ),
+        (
+            "raymarch.edge_levels",
+            m.edge_levels,
+            limits::MAX_EDGE_LEVELS,
+            "an edge cell is split into up to 4^levels rays",
         ),
         (
             "raymarch.light_points",

@@ -150,6 +150,9 @@ pub struct RayMarchDesc {
     pub light_transmittance: String,
     /// Sub-pixel positions per axis: a fixed `n x n` grid of cell centres.
     pub subpixels: i64,
+    /// Levels of edge refinement: a sub-pixel cell whose probes disagree on
+    /// what they see is split 2 x 2, up to this many times (0: never).
+    pub edge_levels: i64,
     /// Quadrature points per axis on each area-light triangle (`n * (n + 1) / 2` points).
     pub light_points: i64,
     /// Directions used to integrate a constant environment light (spherical
@@ -176,6 +179,7 @@ impl Default for RayMarchDesc {
             rule: "midpoint".into(),
             light_transmittance: "exact".into(),
             subpixels: 2,
+            edge_levels: 4,
             light_points: 8,
             environment_directions: 64,
             cutoff_transmittance: 1e-6,

@@ -8,6 +8,7 @@
 //! | `render.width`, `render.height`, `--resolution` | 16384 per side, 2^25 = 33,554,432 pixels | an image render peaks at about 41 bytes per pixel (1.4 GB at the limit); one with a checkpoint, part file or time limit keeps the film too, about 192 (6.4 GB); 8K UHD (7680 x 4320) fits |
 //! | `render.spp`, `--spp` | 2^24 = 16,777,216 | the EXR `samples` layer stores counts as 32-bit floats, exact up to 2^24 |
 //! | `raymarch.subpixels` | 64 per axis | 4096 rays per pixel; `subpixels^2` must also stay below the spp limit |
+//! | `raymarch.edge_levels` | 8 | a sub-pixel cell on an edge is split into up to `4^8` = 65536 rays |
 //! | `raymarch.light_points` | 64 per edge | `k^2` = 4096 shadow rays per light triangle at every step |
 //! | `raymarch.environment_directions` | 16384 | shadow rays toward the environment at every step |
 //! | sphere `rings` | 1024 | 4.2 million triangles; the silhouette is then within 1.2e-6 of the radius, a hundredth of a pixel on a sphere 16384 pixels wide |
@@ -27,6 +28,8 @@ pub const MAX_PIXELS: u64 = 1 << 25;
 pub const MAX_SPP: u32 = 1 << 24;
 /// Largest `raymarch.subpixels` (per axis).
 pub const MAX_SUBPIXELS: u32 = 64;
+/// Largest `raymarch.edge_levels`.
+pub const MAX_EDGE_LEVELS: u32 = 8;
 /// Largest `raymarch.light_points` (per triangle edge).
 pub const MAX_LIGHT_POINTS: u32 = 64;
 /// Largest `raymarch.environment_directions`.
