@@ -601,6 +601,32 @@ fn initial_state(
     Ok(Start::Resumed(state))
 }
 
+/// The ray marcher with a time limit is refused, naming where the limit
+/// came from (`--time-limit` or the scene's `render.time_limit`): its
+/// samples are the cells of the sub-pixel grid, and a limit that stopped
+/// the pass loop part-way through the grid wrote an image of the cells done
+/// so far without saying so (hostile round 14c F14). A deterministic render
+/// has no use for a time limit: its cost is fixed by its settings.
+fn refuse_marcher_time_limit(scene: &Scene, opts: &RenderOptions) -> Result<()> {
+    let Some(t) = scene.settings.time_limit_s else {
+        return Ok(());
+    };
+    if scene.settings.integrator != crate::integrator::IntegratorKind::RayMarch {
+        return Ok(());
+    }
+    let why = "does not apply to the ray marcher (integrator = \"raymarch\"): its image is \
+               complete only with every cell of its sub-pixel grid, so a time limit could \
+               only stop it with a partial grid; render it without one";
+    if opts.time_limit_s.is_some() {
+        Err(usage(format!("--time-limit {t}: {why}")))
+    } else {
+        Err(Error::File {
+            file: scene.file.clone(),
+            message: format!("render.time_limit = {t}: {why} (--time-limit none switches it off)"),
+        })
+    }
+}
+
 /// `voltrace render`: renders (or resumes) a job and writes its output.
 pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     check_flags(opts)?;
@@ -618,6 +644,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     if let Some(t) = opts.time_limit_s {
         scene.settings.time_limit_s = t.is_finite().then_some(t);
     }
+    refuse_marcher_time_limit(&scene, opts)?;
     if let (Some(asked), true) = (
         opts.overrides.spp,
         scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{bytes, exr_attribute, run_ok, tmp_dir};
+use common::{bytes, exr_attribute, run_err, run_ok, tmp_dir};
 use std::sync::atomic::{AtomicBool, Ordering};
 use voltrace::app::{load_scene, with_threads};
 use voltrace::film::Rect;
@@ -444,4 +444,52 @@ fn json_progress_is_one_line_per_pass() {
     assert!(passes[2]["elapsed_s"].as_f64().unwrap() > 0.0);
     assert_eq!(lines.first().unwrap()["event"], "start");
     assert_eq!(lines.last().unwrap()["event"], "finish");
+}
+
+/// The ray marcher with a time limit is refused, from the flag and from the
+/// scene file, naming the one that set it, and nothing is written (hostile
+/// round 14c F14: a time limit stopped its pass loop part-way through the
+/// sub-pixel grid and wrote that image without a word). `--time-limit none`
+/// switches the file's limit off and the render goes through.
+#[test]
+fn the_ray_marcher_refuses_a_time_limit() {
+    let d = tmp_dir("raymarch_time_limit");
+    let base = [
+        "render",
+        "--integrator",
+        "raymarch",
+        "--resolution",
+        "8,8",
+        "-q",
+    ];
+    let with = |extra: &[&'static str]| {
+        let mut a: Vec<&str> = base.to_vec();
+        a.extend_from_slice(extra);
+        a
+    };
+    let e = run_err(&d, &with(&["--time-limit", "1e-9", "--out", "a.exr"]));
+    assert!(
+        e.contains("--time-limit 0.000000001") || e.contains("--time-limit 1e-9"),
+        "{e}"
+    );
+    assert!(e.contains("ray marcher"), "{e}");
+    assert!(!d.join("a.exr").exists() && !d.join("a.png").exists());
+    let scene = d.join("limited.toml");
+    std::fs::write(
+        &scene,
+        "[render]\nwidth = 8\nheight = 8\ntime_limit = 1e-9\nintegrator = \"raymarch\"\n\
+         [camera]\nfrom = [0.0, 0.0, 3.0]\nat = [0.0, 0.0, 0.0]\n\
+         [[lights]]\ntype = \"environment\"\nradiance = 1.0\n",
+    )
+    .unwrap();
+    let s = scene.to_str().unwrap();
+    let e = run_err(&d, &["render", s, "-q", "--out", "b.exr"]);
+    assert!(e.contains("render.time_limit = "), "{e}");
+    assert!(e.contains("limited.toml"), "{e}");
+    assert!(!d.join("b.exr").exists());
+    run_ok(
+        &d,
+        &["render", s, "-q", "--time-limit", "none", "--out", "c.exr"],
+    );
+    assert!(d.join("c.exr").exists());
 }
