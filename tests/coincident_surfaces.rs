@@ -298,6 +298,7 @@ max_depth = 1
 jitter = false
 [raymarch]
 subpixels = 1
+edge_levels = 0
 [camera]
 from = [0.0, 1.5, 4.0]
 at = [0.0, 1.5, -1.0]

@@ -74,7 +74,7 @@ interior = "block"
 const STUDY: &str = r#"
 title = "tiny"
 scene = "tiny-scene.toml"
-scene_overrides = { render = { jitter = false }, raymarch = { subpixels = 1, cutoff_transmittance = 0.0 } }
+scene_overrides = { render = { jitter = false }, raymarch = { subpixels = 1, edge_levels = 0, cutoff_transmittance = 0.0 } }
 
 [reference]
 type = "raymarch"

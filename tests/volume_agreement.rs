@@ -71,6 +71,7 @@ jitter = false
 step = 0.01
 rule = "midpoint"
 subpixels = 1
+edge_levels = 0
 light_points = 3
 [camera]
 from = [0.3, 0.4, 3.0]
@@ -411,7 +412,7 @@ fn the_fog_box_scene_agrees_with_raymarch_in_single_scattering() {
     let text = std::fs::read_to_string(common::scenes_dir().join("fog-box.toml"))
         .unwrap()
         .replace("spp = 64\n", "spp = 2048\njitter = false\n")
-        + "\n[raymarch]\nstep = 0.005\nsubpixels = 1\nlight_points = 6\n";
+        + "\n[raymarch]\nstep = 0.005\nsubpixels = 1\nedge_levels = 0\nlight_points = 6\n";
     let base = Overrides {
         resolution: Some((24, 24)),
         ..Default::default()

@@ -200,7 +200,7 @@ fn raymarch_converges_at_the_rules_order() {
             .replace("[render]", "[render]\njitter = false")
             // No sub-steps of thick steps (raymarch.max_step_depth): they
             // would refine the coarse steps more than the fine ones.
-            .replace("[camera]", "[raymarch]\nsubpixels = 1\nlight_points = 2\nlight_transmittance = \"exact\"\nmax_step_depth = 1e30\n[camera]")
+            .replace("[camera]", "[raymarch]\nsubpixels = 1\nedge_levels = 0\nlight_points = 2\nlight_transmittance = \"exact\"\nmax_step_depth = 1e30\n[camera]")
     );
     for (rule, order) in [("left", 1.0f64), ("midpoint", 2.0), ("trapezoid", 2.0)] {
         let render = |step: f64| {

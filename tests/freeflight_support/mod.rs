@@ -107,6 +107,7 @@ jitter = false
 step = 0.005
 rule = "midpoint"
 subpixels = 1
+edge_levels = 0
 light_points = 4
 [camera]
 from = [0.3, 0.4, 3.0]
