@@ -231,6 +231,8 @@ pub fn pixel_sample(
     s: u32,
     counters: &mut Counters,
 ) -> Rgb {
+    // One path per sample, however many rays an edge cell marches.
+    counters.paths += 1;
     let n = rm.subpixels;
     let (i, j) = (s % n, (s / n) % n);
     let size = 1.0 / n as f64;
@@ -415,6 +417,7 @@ fn signature(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Signature 
 
 /// Radiance along a camera ray, deterministically, with the scene's settings.
 pub fn radiance(scene: &Scene, ray: Ray, counters: &mut Counters) -> Rgb {
+    counters.paths += 1;
     radiance_with(scene, &scene.settings.raymarch, ray, counters)
 }
 
@@ -434,7 +437,6 @@ pub fn radiance_with(
     let mut medium = scene.camera_medium;
     // The surface point the ray left into a medium ([`MediumSegment`]).
     let mut left: Option<SurfaceStart> = None;
-    counters.paths += 1;
     for _ in 0..256 {
         counters.rays += 1;
         let hit = scene.geometry.intersect(&ray, 0.0, f32::INFINITY);
