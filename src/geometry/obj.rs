@@ -362,7 +362,7 @@ fn records(text: &str) -> impl Iterator<Item = (usize, &'static str, std::borrow
             start = i + 1;
             // Fast path: most lines are vertices.
             let t = raw.trim_start();
-            if !(t.starts_with('f') || t.starts_with("vn")) && !raw.ends_with('\\') {
+            if !(t.starts_with('f') || t.starts_with("vn") || raw.ends_with('\\')) {
                 return None;
             }
         }
