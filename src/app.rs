@@ -102,7 +102,7 @@ pub fn load_scene(path: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
         ),
     }?;
     for w in &scene.warnings {
-        eprintln!("warning: {}: {w}", scene.file.display());
+        crate::diag!("warning: {}: {w}", scene.file.display());
     }
     Ok(scene)
 }
@@ -233,7 +233,7 @@ fn pixel_command(scene: &Scene, x: u32, y: u32) -> Result<()> {
     } else {
         "stderr"
     };
-    println!(
+    crate::out!(
         "pixel ({x}, {y}): {} samples, mean = [{:.6e}, {:.6e}, {:.6e}], {spread} = [{:.3e}, {:.3e}, {:.3e}], non-finite = {}, rays/path = {:.2}",
         px.count(),
         m.x,
@@ -244,9 +244,9 @@ fn pixel_command(scene: &Scene, x: u32, y: u32) -> Result<()> {
         v.z.sqrt(),
         px.nonfinite(),
         counters.rays as f64 / counters.paths.max(1) as f64
-    );
+    )?;
     for w in render::counter_warnings(&counters) {
-        eprintln!("{w}");
+        crate::diag!("{w}");
     }
     Ok(())
 }
@@ -623,7 +623,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,
     ) {
         let n = scene.settings.raymarch.subpixels;
-        eprintln!(
+        crate::diag!(
             "warning: --spp {asked} does not apply to the ray marcher: its samples are the \
              {n} x {n} sub-pixel grid (raymarch.subpixels = {n}), {} per pixel",
             n * n
@@ -660,7 +660,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             let all = job.samples.end - job.samples.start;
             remove_superseded_partials(&plan, &identity, &job, all, opts.quiet);
             if !opts.quiet {
-                eprintln!(
+                crate::diag!(
                     "{}: already holds this render's samples {}..{}: nothing to do",
                     c.display(),
                     job.samples.start,
@@ -670,7 +670,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             return Ok(RenderStatus::Done);
         }
         if !opts.quiet {
-            eprintln!("--resume auto: continuing {}", c.display());
+            crate::diag!("--resume auto: continuing {}", c.display());
         }
         start = initial_state(Some(&c), opts, &scene, &identity)?;
         resume = Some(c);
@@ -777,14 +777,14 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
     // they are needed; hostile round 9), like errors.
     if one_pass {
         if let Some(t) = scene.settings.time_limit_s {
-            eprintln!(
+            crate::diag!(
                 "warning: the time limit ({t} s) is checked between passes, and this render is \
                  one pass of {range} samples per pixel (--samples-per-pass): it will run to \
                  the end; use --samples-per-pass auto or a smaller pass"
             );
         }
         if let (Some(e), Some(_)) = (opts.checkpoint_every_s, &state_file) {
-            eprintln!(
+            crate::diag!(
                 "warning: periodic checkpoints (--checkpoint-every {e}) are written between \
                  passes, and this render is one pass of {range} samples per pixel: only the \
                  final (or interrupted) checkpoint will be written; use --samples-per-pass \
@@ -814,7 +814,9 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                     if let Some(c) = &state_file
                         && let Err(e) = part::write(c, s, state_info)
                     {
-                        eprintln!("warning: periodic checkpoint not written ({e}); rendering on");
+                        crate::diag!(
+                            "warning: periodic checkpoint not written ({e}); rendering on"
+                        );
                     }
                     Ok(())
                 };
@@ -880,20 +882,20 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         );
     }
     if out.nonfinite > 0 {
-        eprintln!(
+        crate::diag!(
             "warning: {} samples had non-finite radiance and were left out of their pixels \
              (counted in the `nonfinite` layer)",
             out.nonfinite
         );
     }
     if !opts.quiet {
-        eprintln!("{}", render::summary(&scene, &out));
+        crate::diag!("{}", render::summary(&scene, &out));
         if let Some(c) = &final_checkpoint
             && checkpoint_error.is_none()
         {
-            eprintln!("checkpoint {}", c.display());
+            crate::diag!("checkpoint {}", c.display());
         }
-        eprintln!("wrote {written}");
+        crate::diag!("wrote {written}");
     }
     if let Some(e) = checkpoint_error {
         return Err(Error::Usage(format!(
@@ -904,7 +906,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         (Finish::Interrupted, sig) => {
             let sig = sig.unwrap_or(signal_hook::consts::SIGINT);
             if !opts.quiet {
-                eprintln!(
+                crate::diag!(
                     "interrupted by {}: the image so far is {}{}",
                     signals::name(sig),
                     target.path.display(),
@@ -921,7 +923,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         }
         (Finish::TimeLimit, _) if plan_for_partials.kind == OutputKind::Part => {
             let (done, _) = state.as_ref().map_or((0, 0), |s| s.spp_done());
-            eprintln!(
+            crate::diag!(
                 "unfinished: {} holds {done} of its {} samples per pixel (the time limit): \
                  continue it with the same command and --resume auto",
                 target.path.display(),
@@ -953,14 +955,14 @@ fn remove_superseded_partials(
     if is_partial_of(&partial.path, identity, job, done) {
         for f in partial.files() {
             if f.is_file() && std::fs::remove_file(&f).is_ok() && !quiet {
-                eprintln!(
+                crate::diag!(
                     "removed {}: an interrupted earlier attempt at this render, superseded",
                     f.display()
                 );
             }
         }
     } else {
-        eprintln!(
+        crate::diag!(
             "warning: left {} in place: not an earlier, smaller attempt at this render (it \
              holds more samples per pixel, or is another render's: scene, settings, seed, \
              samples or window differ); delete it if it is not wanted",
@@ -1084,7 +1086,7 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
         for (name, m) in info.medium_names.iter().zip(&c.media) {
             s.push_str(&render::medium_line(name, m, paths));
         }
-        eprintln!("{s}\nwrote {written}");
+        crate::diag!("{s}\nwrote {written}");
     }
     Ok(())
 }
@@ -1129,7 +1131,7 @@ pub fn phase_command(spec: &str, out: &Path, samples: u64, seed: u64) -> Result<
             message,
         }
     })?;
-    eprintln!("wrote {}", out.display());
+    crate::diag!("wrote {}", out.display());
     Ok(())
 }
 

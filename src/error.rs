@@ -59,6 +59,10 @@ pub enum Error {
     /// Invalid command-line usage or settings.
     #[error("{0}")]
     Usage(String),
+    /// A command's result could not be written to stdout (a full disk, a
+    /// closed pipe: [`crate::console::out`]).
+    #[error("cannot write the result to stdout: {0}")]
+    Stdout(std::io::Error),
 }
 
 impl Error {

@@ -33,9 +33,13 @@
 //! [`integrator`] and [`estimator`]; I/O is at the edges ([`output`], [`app`]).
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
+// Every line goes through `console` (a failed write is an error or
+// ignored, never a panic).
+#![deny(clippy::print_stdout, clippy::print_stderr)]
 
 pub mod app;
 pub mod camera;
+pub mod console;
 pub mod cpu;
 pub mod digest;
 pub mod error;

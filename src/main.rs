@@ -1,5 +1,8 @@
 //! The `voltrace` command line: parses arguments and calls the library.
 #![forbid(unsafe_code)]
+// Every line goes through `voltrace::console` (never a panic on a full or
+// closed stream).
+#![deny(clippy::print_stdout, clippy::print_stderr)]
 
 use clap::{Args, Parser, Subcommand};
 use std::ops::Range;
@@ -330,10 +333,13 @@ struct CompareArgs {
 fn main() -> ExitCode {
     let missing = voltrace::cpu::missing_features();
     if !missing.is_empty() {
-        eprintln!("error: {}", voltrace::cpu::unsupported_message(&missing));
+        voltrace::diag!("error: {}", voltrace::cpu::unsupported_message(&missing));
         return ExitCode::FAILURE;
     }
-    let cli = Cli::parse();
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => return clap_exit(&e),
+    };
     let done = |r: voltrace::error::Result<()>| r.map(|()| RenderStatus::Done);
     let result = match cli.command {
         None => app::render_command(&RenderOptions {
@@ -368,8 +374,34 @@ fn main() -> ExitCode {
         Ok(RenderStatus::Done) => ExitCode::SUCCESS,
         Ok(RenderStatus::Interrupted(sig)) => ExitCode::from((128 + sig).clamp(1, 255) as u8),
         Ok(RenderStatus::Unfinished) => ExitCode::from(app::EXIT_UNFINISHED),
+        Err(voltrace::error::Error::Stdout(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
+            // The reader has gone (`voltrace compare ... | head -1`): quiet,
+            // with the status of a Unix tool that SIGPIPE ended.
+            ExitCode::from(EXIT_BROKEN_PIPE)
+        }
         Err(e) => {
-            eprintln!("error: {e}");
+            voltrace::diag!("error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// Exit status when stdout's reader has gone: 128 + SIGPIPE, what a shell
+/// reports for a Unix tool that SIGPIPE ended (Rust ignores SIGPIPE, so the
+/// write fails with `EPIPE` instead).
+const EXIT_BROKEN_PIPE: u8 = 141;
+
+/// Prints clap's message (help and version on stdout, usage errors on
+/// stderr) and returns clap's status; help or version that could not be
+/// written is a failure (clap's own `exit` ignores the write error and
+/// exits 0).
+fn clap_exit(e: &clap::Error) -> ExitCode {
+    match e.print() {
+        Ok(()) => ExitCode::from(e.exit_code().clamp(0, 255) as u8),
+        Err(_) if e.use_stderr() => ExitCode::from(e.exit_code().clamp(1, 255) as u8),
+        Err(w) if w.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::from(EXIT_BROKEN_PIPE),
+        Err(w) => {
+            voltrace::diag!("error: cannot write to stdout: {w}");
             ExitCode::FAILURE
         }
     }

@@ -24,7 +24,7 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
         let cores = std::thread::available_parallelism().map_or(1, |c| c.get());
         let used = thread_count(n, cores)?;
         if used < n {
-            eprintln!(
+            crate::diag!(
                 "warning: --threads {n}: capped at {used} ({MAX_THREADS_PER_CORE} per core, \
                  {cores} cores)"
             );

@@ -308,7 +308,7 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
     })?;
-    println!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON, t_exact));
+    crate::out!("{}", format_metrics(&m, &t, &r, COMPARE_EPSILON, t_exact))?;
     // The scan is judged by the samples behind the variance layers it uses
     // (a ray-marched test image has 4 "samples" and no layer; round 9).
     let spp = [&t, &r]
@@ -316,21 +316,21 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
         .filter(|i| has_variance(i))
         .map(mean_spp)
         .fold(f64::INFINITY, f64::min);
-    println!("{}", format_pixel_scan(&pixel_z_scan(&t, &r), spp));
+    crate::out!("{}", format_pixel_scan(&pixel_z_scan(&t, &r), spp))?;
     for n in &notes {
-        println!("{n}");
+        crate::out!("{n}")?;
     }
     for (what, img) in [("test", &t), ("reference", &r)] {
         let dropped: u64 = img.nonfinite.iter().map(|&n| n as u64).sum();
         if dropped > 0 {
-            println!(
+            crate::out!(
                 "note: the {what} image dropped {dropped} non-finite samples (its `nonfinite` layer)"
-            );
+            )?;
         }
     }
     if let Some(p) = error_image {
         write_error_image(p, &t, &r, COMPARE_EPSILON)?;
-        println!("wrote {}", p.display());
+        crate::out!("wrote {}", p.display())?;
     }
     Ok(())
 }

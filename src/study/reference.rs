@@ -491,7 +491,7 @@ pub(super) fn render_part(
     {
         let mut write_state = |s: &RenderState| {
             if let Err(e) = part::write(&state_path, s, &info) {
-                eprintln!(
+                crate::diag!(
                     "warning: the reference part's state was not written ({e}); rendering on"
                 );
             }

@@ -182,7 +182,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                 .collect();
             if !missing.iter().any(|x| mine(x.config, x.point, x.repeat)) {
                 if !quiet {
-                    eprintln!(
+                    crate::diag!(
                         "study {} task {index}/{count}: nothing to do ({} renders, all finished)",
                         study.title(),
                         share.len()
@@ -415,7 +415,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     if let Stage::Rows { index, count } = stage {
         bar.done();
         if !quiet {
-            eprintln!(
+            crate::diag!(
                 "study {} task {index}/{count}: {measured} renders measured, {} of its {} \
                  found finished; wrote {}",
                 study.title(),
@@ -458,7 +458,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     };
     output::write_atomic(&out.join("report.md"), report::markdown(&info).as_bytes())?;
     if !quiet {
-        eprintln!(
+        crate::diag!(
             "study {}: {measured} renders measured, {skipped} found finished; wrote {}",
             study.title(),
             out.join("report.md").display()
@@ -597,7 +597,7 @@ fn reference_stage(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Resu
         } else {
             String::new()
         };
-        eprintln!("study {}: {what}{p}", study.title());
+        crate::diag!("study {}: {what}{p}", study.title());
     }
     Ok(StudyRun {
         out: out.to_path_buf(),
