@@ -83,16 +83,17 @@ fn wait(child: &mut Child) -> ExitStatus {
     child.wait().expect("wait for voltrace")
 }
 
-/// Pre-existing outputs that no interrupted run may touch.
+/// Pre-existing outputs that no interrupted run may touch, starting with
+/// their formats' magic numbers (anything else at an image path is refused
+/// as not an image).
 fn old_outputs(d: &Path) -> [(PathBuf, Vec<u8>); 2] {
     let exr = d.join("out.exr");
     let png = d.join("out.png");
-    std::fs::write(&exr, b"an older render").unwrap();
-    std::fs::write(&png, b"its preview").unwrap();
-    [
-        (exr, b"an older render".to_vec()),
-        (png, b"its preview".to_vec()),
-    ]
+    let old_exr = b"v/1\x01 an older render".to_vec();
+    let old_png = b"\x89PNG\r\n\x1a\n its preview".to_vec();
+    std::fs::write(&exr, &old_exr).unwrap();
+    std::fs::write(&png, &old_png).unwrap();
+    [(exr, old_exr), (png, old_png)]
 }
 
 #[test]
