@@ -1116,6 +1116,9 @@ pub fn phase_command(spec: &str, out: &Path, samples: u64, seed: u64) -> Result<
                 .into(),
         });
     }
+    // Before the seconds of sampling: a bad folder, or a file there that is
+    // not a PNG, fails at once.
+    output::check_output_dir(out, "--out")?;
     let samples = samples as usize;
     #[derive(serde::Deserialize)]
     #[serde(deny_unknown_fields)]

@@ -341,6 +341,16 @@ fn main() -> ExitCode {
         Err(e) => return clap_exit(&e),
     };
     let done = |r: voltrace::error::Result<()>| r.map(|()| RenderStatus::Done);
+    // A render installs its own handlers (the first signal stops it
+    // cleanly); the other commands end at the first signal, without
+    // leaving temporary files.
+    if let Some(Command::Phase(_) | Command::Study(_) | Command::Compare(_) | Command::Merge(_)) =
+        &cli.command
+        && let Err(e) = app::signals::exit_on_signal()
+    {
+        voltrace::diag!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     let result = match cli.command {
         None => app::render_command(&RenderOptions {
             handle_signals: true,

@@ -198,12 +198,15 @@ impl Staged {
     /// Renames the temporary file over the destination.
     pub fn commit(mut self) -> Result<(), Error> {
         self.committed = true;
-        std::fs::rename(&self.tmp, &self.path).map_err(|source| {
+        let mut live = live_temporaries();
+        let renamed = std::fs::rename(&self.tmp, &self.path);
+        if renamed.is_err() {
             let _ = std::fs::remove_file(&self.tmp);
-            Error::Io {
-                path: self.path.clone(),
-                source,
-            }
+        }
+        live.retain(|t| *t != self.tmp);
+        renamed.map_err(|source| Error::Io {
+            path: self.path.clone(),
+            source,
         })
     }
 }
@@ -211,9 +214,42 @@ impl Staged {
 impl Drop for Staged {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_file(&self.tmp);
+            remove_temporary(&self.tmp);
         }
     }
+}
+
+/// The temporary files of staged writes that exist now: each is added when
+/// it is created and taken out when it is renamed or removed, all under this
+/// lock, so that [`abandon_staged_writes`] sees every one (hostile round 14a
+/// F4: a second SIGINT during the checkpoint's write ended the process at
+/// once and left `.NAME.tmp-PID`, 25 files and 65 MB in 61 runs).
+static LIVE_TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn live_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // The list stays valid whatever a panicking holder was doing.
+    LIVE_TEMPORARIES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn remove_temporary(tmp: &Path) {
+    let mut live = live_temporaries();
+    let _ = std::fs::remove_file(tmp);
+    live.retain(|t| t != tmp);
+}
+
+/// Ends the process with `status` after removing the temporary file of
+/// every staged write in flight, for a signal that must end the process
+/// (`app::signals`). The lock on the list is held to the end, so no write
+/// creates or renames a file meanwhile: every destination is either its old
+/// file or its complete new one, and no temporary file is left.
+pub fn abandon_staged_writes(status: i32) -> ! {
+    let live = live_temporaries();
+    for t in live.iter() {
+        let _ = std::fs::remove_file(t);
+    }
+    std::process::exit(status)
 }
 
 /// Writes the contents of `path` with `fill` to the temporary file
@@ -240,13 +276,19 @@ pub fn stage_with(
     ));
     let result = (|| {
         // Readable too: a writer may read back what it wrote (the EXR
-        // header, to sort its attributes).
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&tmp)?;
+        // header, to sort its attributes). Created under the lock of the
+        // list of temporaries, so that a signal's exit removes it.
+        let file = {
+            let mut live = live_temporaries();
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .open(&tmp)?;
+            live.push(tmp.clone());
+            file
+        };
         let mut f = BufWriter::with_capacity(1 << 20, file);
         fill(&mut f)?;
         let f = f.into_inner().map_err(|e| e.into_error())?;
@@ -259,7 +301,7 @@ pub fn stage_with(
             committed: false,
         }),
         Err(source) => {
-            let _ = std::fs::remove_file(&tmp);
+            remove_temporary(&tmp);
             Err(Error::Io {
                 path: path.to_path_buf(),
                 source,
@@ -771,6 +813,22 @@ pub fn to_srgb8(linear: f32, scale: f32) -> u8 {
     let v = linear * scale;
     let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
     (srgb_encode(v) * 255.0 + 0.5) as u8
+}
+
+/// Encodes `rgb`, 8-bit RGB rows of `width` x `height` pixels, as a PNG
+/// (the phase and study plots).
+pub fn encode_rgb8_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    {
+        let fail = |e: png::EncodingError| format!("PNG encoding failed: {e}");
+        let mut enc = png::Encoder::new(&mut out, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(fail)?;
+        w.write_image_data(rgb).map_err(fail)?;
+        w.finish().map_err(fail)?;
+    }
+    Ok(out)
 }
 
 /// Encodes the mean as an 8-bit sRGB PNG (see [`write_png_preview`]).

@@ -75,8 +75,11 @@ fn format_density(v: f64) -> String {
 }
 
 /// Writes a PNG (1200 x 600) polar plot of `phase` with the histogram of
-/// `samples` of its samples (seeded by `seed`) to `path`, atomically (a
-/// temporary file in the same folder, then a rename). `title` heads the image.
+/// `samples` of its samples (seeded by `seed`) to `path`, atomically
+/// ([`crate::output::write_atomic`]). `title` heads the image. The plot is
+/// drawn in memory and the file is made only once it is encoded: an earlier
+/// version created its temporary file before sampling, and a SIGTERM during
+/// the seconds of sampling left it behind, empty (hostile round 14c F1).
 /// The error message does not repeat `path`: the caller names the file.
 pub fn plot_polar(
     phase: &PhaseFunction,
@@ -86,38 +89,24 @@ pub fn plot_polar(
     title: &str,
 ) -> Result<(), String> {
     register_fonts();
-    let name = path
-        .file_name()
-        .ok_or_else(|| "not a file path".to_string())?
-        .to_string_lossy();
-    // The extension selects the encoder, so the temporary name ends in .png.
-    let tmp = path.with_file_name(format!(".{name}.{}.tmp.png", std::process::id()));
-    // Create it first: a missing folder or a read-only one is then reported
-    // as the plain I/O error, not as a drawing-backend dump.
-    if let Err(e) = std::fs::File::create(&tmp) {
-        let folder = tmp.parent().filter(|p| !p.as_os_str().is_empty());
-        return Err(match folder {
-            Some(f) if !f.is_dir() => {
-                format!("cannot write: the folder {} does not exist", f.display())
-            }
-            _ => format!("cannot write: {e}"),
-        });
-    }
-    let result = draw(phase, samples, seed, &tmp, title)
-        .map_err(|e| e.to_string())
-        .and_then(|()| std::fs::rename(&tmp, path).map_err(|e| e.to_string()));
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+    let (w, h) = (1200u32, 600u32);
+    let mut buf = vec![255u8; (w * h * 3) as usize];
+    draw(phase, samples, seed, &mut buf, (w, h), title).map_err(|e| e.to_string())?;
+    let png = crate::output::encode_rgb8_png(w, h, &buf)?;
+    crate::output::write_atomic(path, &png).map_err(|e| match e {
+        crate::error::Error::Io { source, .. } => format!("cannot write: {source}"),
+        crate::error::Error::File { message, .. } => message,
+        e => e.to_string(),
+    })
 }
 
-/// Draws both panels into `file`.
+/// Draws both panels into `buf`, 8-bit RGB of `size` pixels.
 fn draw(
     phase: &PhaseFunction,
     samples: usize,
     seed: u64,
-    file: &Path,
+    buf: &mut [u8],
+    size: (u32, u32),
     title: &str,
 ) -> Result<(), Box<dyn std::error::Error>> {
     let curve: Vec<(f64, f64)> = (0..=720)
@@ -130,7 +119,7 @@ fn draw(
     let p_max = curve.iter().map(|c| c.1).fold(0.0, f64::max);
     let p_min = curve.iter().map(|c| c.1).fold(f64::INFINITY, f64::min);
 
-    let root = BitMapBackend::new(file, (1200, 600)).into_drawing_area();
+    let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE)?;
     let root = root.titled(title, ("sans-serif", 26))?;
     let (left, right) = root.split_horizontally(560);

@@ -66,20 +66,11 @@ pub fn colour(i: usize) -> RGBColor {
 }
 
 fn encode(path: &Path, w: u32, h: u32, buf: &[u8]) -> Result<()> {
-    let mut out = Vec::new();
-    {
-        let mut enc = png::Encoder::new(&mut out, w, h);
-        enc.set_color(png::ColorType::Rgb);
-        enc.set_depth(png::BitDepth::Eight);
-        let fail = |e: png::EncodingError| Error::File {
-            file: path.to_path_buf(),
-            message: format!("PNG encoding failed: {e}"),
-        };
-        let mut wr = enc.write_header().map_err(fail)?;
-        wr.write_image_data(buf).map_err(fail)?;
-        wr.finish().map_err(fail)?;
-    }
-    write_atomic(path, &out)
+    let png = crate::output::encode_rgb8_png(w, h, buf).map_err(|message| Error::File {
+        file: path.to_path_buf(),
+        message,
+    })?;
+    write_atomic(path, &png)
 }
 
 fn plot_error(path: &Path, e: impl std::fmt::Display) -> Error {
