@@ -195,7 +195,8 @@ pub struct Staged {
 }
 
 impl Staged {
-    /// Renames the temporary file over the destination.
+    /// Renames the temporary file over the destination (the file a
+    /// symbolic link at the output path points to: [`stage_with`]).
     pub fn commit(mut self) -> Result<(), Error> {
         self.committed = true;
         let mut live = live_temporaries();
@@ -252,21 +253,56 @@ pub fn abandon_staged_writes(status: i32) -> ! {
     std::process::exit(status)
 }
 
+/// The file that writing `path` replaces: `path` itself, or, if it is a
+/// symbolic link, the file at the end of its chain of links (relative links
+/// resolved against their own folder), as any program that opens the path
+/// for writing does: the link stays (hostile round 14a F6: the render
+/// replaced a link `out.exr` by a regular file). A dangling link's target
+/// is created if its folder exists; a chain of more than 40 links is an
+/// error.
+pub fn write_target(path: &Path) -> Result<PathBuf, Error> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let link = std::fs::read_link(&p).map_err(|source| Error::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                p = parent_dir(&p).join(link);
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(file_error(
+        path,
+        "more than 40 symbolic links in a chain (a loop?)",
+    ))
+}
+
 /// Writes the contents of `path` with `fill` to the temporary file
 /// `.<name>.tmp-<pid>` in its folder and flushes it to disk; the result is
-/// renamed into place by [`Staged::commit`].
+/// renamed into place by [`Staged::commit`]. If `path` is a symbolic link,
+/// the file it points to is written ([`write_target`]): the temporary file
+/// is made in the target's folder and renamed over the target.
 pub fn stage_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 ) -> Result<Staged, Error> {
-    let name = path
+    let target = write_target(path)?;
+    let name = target
         .file_name()
         .ok_or_else(|| file_error(path, "not a file path"))?;
-    let dir = parent_dir(path);
+    let dir = parent_dir(&target);
     if !dir.is_dir() {
+        let via = if target != path {
+            format!(" (the symbolic link points to {})", target.display())
+        } else {
+            String::new()
+        };
         return Err(file_error(
             path,
-            format!("output directory {} does not exist", dir.display()),
+            format!("output directory {} does not exist{via}", dir.display()),
         ));
     }
     let tmp = dir.join(format!(
@@ -297,7 +333,7 @@ pub fn stage_with(
     match result {
         Ok(()) => Ok(Staged {
             tmp,
-            path: path.to_path_buf(),
+            path: target,
             committed: false,
         }),
         Err(source) => {
@@ -331,11 +367,19 @@ pub fn check_output_dir(path: &Path, what: &str) -> Result<(), Error> {
     if path.is_dir() {
         return Err(fail("is a folder".into()));
     }
-    let dir = parent_dir(path);
+    // A symbolic link is written through: its target's folder is the one
+    // that must exist and be writable.
+    let target = write_target(path)?;
+    let via = if target != path {
+        format!(" (the symbolic link points to {})", target.display())
+    } else {
+        String::new()
+    };
+    let dir = parent_dir(&target);
     match std::fs::metadata(&dir) {
         Err(_) => {
             return Err(fail(format!(
-                "output folder {} does not exist",
+                "output folder {} does not exist{via}",
                 dir.display()
             )));
         }
@@ -346,7 +390,7 @@ pub fn check_output_dir(path: &Path, what: &str) -> Result<(), Error> {
     }
     if !dir_writable(&dir) {
         return Err(fail(format!(
-            "output folder {} is not writable",
+            "output folder {} is not writable{via}",
             dir.display()
         )));
     }

@@ -310,3 +310,84 @@ fn an_output_path_holding_another_kind_of_file_is_refused() {
     );
     assert!(bytes(&d.join("empty.exr")).starts_with(&[0x76, 0x2f, 0x31, 0x01]));
 }
+
+/// An output path that is a symbolic link is written through, as any
+/// program opening the path for writing does: the file it points to is
+/// replaced and the link stays (hostile round 14a F6: the render replaced
+/// the link by a regular file). A dangling link's target is created when its
+/// folder exists; a link into a missing folder fails before rendering.
+#[cfg(unix)]
+#[test]
+fn an_output_symlink_is_written_through() {
+    use std::os::unix::fs::symlink;
+    let d = tmp_dir("safety_symlink");
+    let base = [
+        "render",
+        "--resolution",
+        "8,6",
+        "--spp",
+        "4",
+        "--threads",
+        "1",
+        "--no-timings",
+        "-q",
+    ];
+    run_ok(&d, &with(&base, &["--out", "ref.exr"]));
+    run_ok(&d, &with(&base, &["--out", "ref.npz", "--samples", "0..4"]));
+    std::fs::create_dir(d.join("real")).unwrap();
+    // Existing targets (an older image and preview), relative links.
+    run_ok(&d, &with(&base, &["--out", "real/t.exr", "--seed", "7"]));
+    symlink("real/t.exr", d.join("out.exr")).unwrap();
+    symlink("real/t.png", d.join("out.png")).unwrap();
+    // Dangling links, to a target in an existing folder: a part file and an
+    // image whose preview is a plain path.
+    symlink("real/p.npz", d.join("part.npz")).unwrap();
+    symlink(d.join("real/n.exr"), d.join("new.exr")).unwrap();
+    run_ok(&d, &with(&base, &["--out", "out.exr"]));
+    run_ok(&d, &with(&base, &["--out", "new.exr"]));
+    run_ok(
+        &d,
+        &with(&base, &["--out", "part.npz", "--samples", "0..4"]),
+    );
+    for (link, target, reference) in [
+        ("out.exr", "real/t.exr", "ref.exr"),
+        ("out.png", "real/t.png", "ref.png"),
+        ("new.exr", "real/n.exr", "ref.exr"),
+        ("part.npz", "real/p.npz", "ref.npz"),
+    ] {
+        let m = std::fs::symlink_metadata(d.join(link)).unwrap();
+        assert!(m.file_type().is_symlink(), "{link} is no longer a link");
+        assert_eq!(
+            bytes(&d.join(target)),
+            bytes(&d.join(reference)),
+            "{target}"
+        );
+    }
+    assert_eq!(bytes(&d.join("new.png")), bytes(&d.join("ref.png")));
+    let leftovers: Vec<_> = std::fs::read_dir(d.join("real"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    // A link into a folder that does not exist: a clear error, at once.
+    symlink("nowhere/x.exr", d.join("bad.exr")).unwrap();
+    let e = err_before_rendering(&d, &with(&HUGE, &["--out", "bad.exr"]));
+    assert!(
+        e.contains("bad.exr")
+            && e.contains("nowhere")
+            && e.contains("does not exist")
+            && e.contains("symbolic link"),
+        "{e}"
+    );
+    // The image checks look through the link: a link to a scene file is
+    // not an image to replace.
+    std::fs::write(d.join("real/scene.toml"), "[render]\n").unwrap();
+    symlink("real/scene.toml", d.join("s.exr")).unwrap();
+    let e = err_before_rendering(&d, &with(&HUGE, &["--out", "s.exr"]));
+    assert!(e.contains("is not an OpenEXR image"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("real/scene.toml")).unwrap(),
+        "[render]\n"
+    );
+}
