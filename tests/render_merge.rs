@@ -322,6 +322,42 @@ fn overlapping_missing_and_mismatched_parts_are_refused() {
     assert!(bytes(&d.join("m.exr")) == *reference());
 }
 
+/// Parts whose scenes differ only in `render.preview_exposure` are one render
+/// (the exposure changes no statistic) but not one preview: refused, naming
+/// both files and both values (hostile round 14a F1: the first part's
+/// exposure was used without a word, so the merged PNG depended on the
+/// order of the parts).
+#[test]
+fn parts_with_another_preview_exposure_are_refused() {
+    let d = tmp_dir("merge_exposure");
+    let scene = voltrace::scene::default::DEFAULT_SCENE;
+    std::fs::write(d.join("s.toml"), scene).unwrap();
+    let bright = scene.replacen("[render]\n", "[render]\npreview_exposure = 2.5\n", 1);
+    assert_ne!(bright, scene);
+    std::fs::write(d.join("bright.toml"), bright).unwrap();
+    let part = |scene: &'static str, samples: &'static str, out: &'static str| {
+        let mut a = vec!["render", scene];
+        a.extend(&render_args(&["--samples", samples, "--out", out])[1..]);
+        run_ok(&d, &a);
+    };
+    part("s.toml", "0..6", "a.npz");
+    part("bright.toml", "6..12", "b.npz");
+    part("s.toml", "6..12", "c.npz");
+    for order in [["a.npz", "b.npz"], ["b.npz", "a.npz"]] {
+        let e = run_err(&d, &["merge", order[0], order[1], "--out", "m.exr"]);
+        assert!(
+            e.contains(&format!("{} has render.preview_exposure", order[0]))
+                && e.contains(order[1])
+                && (e.contains("= 0 and") || e.contains("has 0:"))
+                && e.contains("2.5"),
+            "{e}"
+        );
+        assert!(!d.join("m.exr").exists() && !d.join("m.png").exists());
+    }
+    // The same exposure merges, whatever the scene file's name.
+    merge(&d, &["c.npz", "a.npz"], "m.exr");
+}
+
 /// Reads a part with Python and NumPy, if this machine has them (CI does).
 #[test]
 fn python_reads_a_part_with_numpy() {

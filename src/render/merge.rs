@@ -3,9 +3,9 @@
 //!
 //! Before any statistics are read, every part's `meta.json` and per-tile
 //! progress are checked: the same scene, settings, seed and build
-//! ([`super::identity`]), the same image size and spp, and together exactly
-//! the sample indices `[0, spp)` for every pixel, once (no overlap, nothing
-//! missing). The statistics are then added pixel by pixel; the binned sums
+//! ([`super::identity`]), the same image size, spp and preview exposure,
+//! and together exactly the sample indices `[0, spp)` for every pixel, once
+//! (no overlap, nothing missing). The statistics are then added pixel by pixel; the binned sums
 //! make the result independent of the order and bitwise equal to the render
 //! done in one go.
 
@@ -101,6 +101,19 @@ fn plan<'a>(paths: &'a [PathBuf]) -> Result<(Vec<Meta>, Vec<Coverage<'a>>), Erro
                 first.width,
                 first.height,
                 first.spp
+            )));
+        }
+        // Not part of the identity (it changes no statistic), but the merged
+        // preview has one exposure: the first part's was used without a
+        // word (hostile round 14a F1).
+        if m.preview_exposure != first.preview_exposure {
+            return Err(usage(format!(
+                "merge: {} has render.preview_exposure = {} and {} has {}: the parts of one \
+                 render have one preview exposure (render them again with the same value)",
+                name(&paths[0]),
+                first.preview_exposure,
+                name(p),
+                m.preview_exposure
             )));
         }
     }
