@@ -366,7 +366,10 @@ fn guards_keep_other_renders_and_unfinished_parts() {
         ),
     );
     assert!(e.contains("warning: the time limit"), "{e}");
-    // Another preview exposure is the same render.
+    // Another preview exposure is the same render (the exposure is not in
+    // its identity), but not the same preview: merge refuses the pair for
+    // that reason alone, naming both values (hostile round 14a F1: the
+    // first part's exposure was used without a word).
     let text = voltrace::scene::default::DEFAULT_SCENE.replacen(
         "[render]",
         "[render]\npreview_exposure = 2.0",
@@ -380,7 +383,12 @@ fn guards_keep_other_renders_and_unfinished_parts() {
     args.remove(0);
     args.insert(0, "render");
     run_ok(&d, &args);
-    run_ok(&d, &["merge", "v.npz", "b.npz", "--out", "vb.exr"]);
+    let e = run_err(&d, &["merge", "v.npz", "b.npz", "--out", "vb.exr"]);
+    assert!(
+        e.contains("v.npz has render.preview_exposure = 0 and b.npz has 2")
+            && !e.contains("not parts of the same render"),
+        "{e}"
+    );
 }
 
 /// A leftover `o.partial.exr` of the same render is removed only if it holds
