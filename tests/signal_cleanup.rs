@@ -4,6 +4,7 @@
 //! 65 MB in 61 runs); `voltrace phase` stopped by SIGTERM while sampling
 //! left its empty temporary PNG. Existing files stay as they were, and what
 //! is written is complete or absent.
+#![cfg(unix)]
 
 mod common;
 
@@ -146,6 +147,7 @@ fn a_second_signal_during_a_write_leaves_no_temporary_file() {
 }
 
 /// CPU time used by process `pid` so far, in clock ticks (Linux /proc).
+#[cfg(target_os = "linux")]
 fn cpu_ticks(pid: u32) -> u64 {
     let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
     // Fields after the command name (which may hold spaces) in parentheses:
@@ -156,6 +158,7 @@ fn cpu_ticks(pid: u32) -> u64 {
     at(11) + at(12)
 }
 
+#[cfg(target_os = "linux")]
 #[test]
 fn sigterm_while_plotting_a_phase_function_leaves_no_temporary_file() {
     let d = tmp_dir("signal_phase");

@@ -16,14 +16,13 @@
 //! left them; round 14c F1: `voltrace phase` killed by SIGTERM left its
 //! empty temporary file).
 
-use std::io::Read;
-use std::os::unix::net::UnixStream;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use signal_hook::consts::{SIGINT, SIGTERM};
 
 use crate::error::{Error, Result};
+#[cfg(unix)]
 use crate::output;
 
 /// Installed handlers and what they saw.
@@ -59,11 +58,13 @@ pub fn exit_on_signal() -> Result<()> {
 }
 
 /// Installs the handlers; the `fatal`-th signal ends the process.
+#[cfg(unix)]
 fn watch(fatal: usize) -> Result<Signals> {
     let fail = |e: std::io::Error| Error::Usage(format!("cannot install signal handlers: {e}"));
     let flag = Arc::new(AtomicBool::new(false));
     let signal = Arc::new(AtomicUsize::new(0));
-    let (mut rx, tx) = UnixStream::pair().map_err(fail)?;
+    use std::io::Read;
+    let (mut rx, tx) = std::os::unix::net::UnixStream::pair().map_err(fail)?;
     for sig in [SIGINT, SIGTERM] {
         // In this order: the signal's number is stored before the watcher
         // is woken to read it.
@@ -91,6 +92,25 @@ fn watch(fatal: usize) -> Result<Signals> {
             }
         })
         .map_err(fail)?;
+    Ok(Signals { flag, signal })
+}
+
+/// Elsewhere (no socket to wake a watcher with): the `fatal`-th signal
+/// ends the process from the handler, leaving the temporary files of the
+/// writes in flight.
+#[cfg(not(unix))]
+fn watch(fatal: usize) -> Result<Signals> {
+    let fail = |e: std::io::Error| Error::Usage(format!("cannot install signal handlers: {e}"));
+    let flag = Arc::new(AtomicBool::new(fatal == 1));
+    let signal = Arc::new(AtomicUsize::new(0));
+    for sig in [SIGINT, SIGTERM] {
+        // The shutdown handler runs first and sees the flag only if an
+        // earlier signal (or `fatal == 1`) set it.
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, Arc::clone(&flag))
+            .map_err(fail)?;
+        signal_hook::flag::register_usize(sig, Arc::clone(&signal), sig as usize).map_err(fail)?;
+        signal_hook::flag::register(sig, Arc::clone(&flag)).map_err(fail)?;
+    }
     Ok(Signals { flag, signal })
 }
 
