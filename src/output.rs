@@ -195,15 +195,19 @@ pub struct Staged {
 }
 
 impl Staged {
-    /// Renames the temporary file over the destination.
+    /// Renames the temporary file over the destination (the file a
+    /// symbolic link at the output path points to: [`stage_with`]).
     pub fn commit(mut self) -> Result<(), Error> {
         self.committed = true;
-        std::fs::rename(&self.tmp, &self.path).map_err(|source| {
+        let mut live = live_temporaries();
+        let renamed = std::fs::rename(&self.tmp, &self.path);
+        if renamed.is_err() {
             let _ = std::fs::remove_file(&self.tmp);
-            Error::Io {
-                path: self.path.clone(),
-                source,
-            }
+        }
+        live.retain(|t| *t != self.tmp);
+        renamed.map_err(|source| Error::Io {
+            path: self.path.clone(),
+            source,
         })
     }
 }
@@ -211,26 +215,94 @@ impl Staged {
 impl Drop for Staged {
     fn drop(&mut self) {
         if !self.committed {
-            let _ = std::fs::remove_file(&self.tmp);
+            remove_temporary(&self.tmp);
         }
     }
 }
 
+/// The temporary files of staged writes that exist now: each is added when
+/// it is created and taken out when it is renamed or removed, all under this
+/// lock, so that [`abandon_staged_writes`] sees every one (hostile round 14a
+/// F4: a second SIGINT during the checkpoint's write ended the process at
+/// once and left `.NAME.tmp-PID`, 25 files and 65 MB in 61 runs).
+static LIVE_TEMPORARIES: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn live_temporaries() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    // The list stays valid whatever a panicking holder was doing.
+    LIVE_TEMPORARIES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+fn remove_temporary(tmp: &Path) {
+    let mut live = live_temporaries();
+    let _ = std::fs::remove_file(tmp);
+    live.retain(|t| t != tmp);
+}
+
+/// Ends the process with `status` after removing the temporary file of
+/// every staged write in flight, for a signal that must end the process
+/// (`app::signals`). The lock on the list is held to the end, so no write
+/// creates or renames a file meanwhile: every destination is either its old
+/// file or its complete new one, and no temporary file is left.
+pub fn abandon_staged_writes(status: i32) -> ! {
+    let live = live_temporaries();
+    for t in live.iter() {
+        let _ = std::fs::remove_file(t);
+    }
+    std::process::exit(status)
+}
+
+/// The file that writing `path` replaces: `path` itself, or, if it is a
+/// symbolic link, the file at the end of its chain of links (relative links
+/// resolved against their own folder), as any program that opens the path
+/// for writing does: the link stays (hostile round 14a F6: the render
+/// replaced a link `out.exr` by a regular file). A dangling link's target
+/// is created if its folder exists; a chain of more than 40 links is an
+/// error.
+pub fn write_target(path: &Path) -> Result<PathBuf, Error> {
+    let mut p = path.to_path_buf();
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let link = std::fs::read_link(&p).map_err(|source| Error::Io {
+                    path: p.clone(),
+                    source,
+                })?;
+                p = parent_dir(&p).join(link);
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(file_error(
+        path,
+        "more than 40 symbolic links in a chain (a loop?)",
+    ))
+}
+
 /// Writes the contents of `path` with `fill` to the temporary file
 /// `.<name>.tmp-<pid>` in its folder and flushes it to disk; the result is
-/// renamed into place by [`Staged::commit`].
+/// renamed into place by [`Staged::commit`]. If `path` is a symbolic link,
+/// the file it points to is written ([`write_target`]): the temporary file
+/// is made in the target's folder and renamed over the target.
 pub fn stage_with(
     path: &Path,
     fill: impl FnOnce(&mut BufWriter<File>) -> std::io::Result<()>,
 ) -> Result<Staged, Error> {
-    let name = path
+    let target = write_target(path)?;
+    let name = target
         .file_name()
         .ok_or_else(|| file_error(path, "not a file path"))?;
-    let dir = parent_dir(path);
+    let dir = parent_dir(&target);
     if !dir.is_dir() {
+        let via = if target != path {
+            format!(" (the symbolic link points to {})", target.display())
+        } else {
+            String::new()
+        };
         return Err(file_error(
             path,
-            format!("output directory {} does not exist", dir.display()),
+            format!("output directory {} does not exist{via}", dir.display()),
         ));
     }
     let tmp = dir.join(format!(
@@ -240,13 +312,19 @@ pub fn stage_with(
     ));
     let result = (|| {
         // Readable too: a writer may read back what it wrote (the EXR
-        // header, to sort its attributes).
-        let file = std::fs::OpenOptions::new()
-            .read(true)
-            .write(true)
-            .create(true)
-            .truncate(true)
-            .open(&tmp)?;
+        // header, to sort its attributes). Created under the lock of the
+        // list of temporaries, so that a signal's exit removes it.
+        let file = {
+            let mut live = live_temporaries();
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(true)
+                .open(&tmp)?;
+            live.push(tmp.clone());
+            file
+        };
         let mut f = BufWriter::with_capacity(1 << 20, file);
         fill(&mut f)?;
         let f = f.into_inner().map_err(|e| e.into_error())?;
@@ -255,11 +333,11 @@ pub fn stage_with(
     match result {
         Ok(()) => Ok(Staged {
             tmp,
-            path: path.to_path_buf(),
+            path: target,
             committed: false,
         }),
         Err(source) => {
-            let _ = std::fs::remove_file(&tmp);
+            remove_temporary(&tmp);
             Err(Error::Io {
                 path: path.to_path_buf(),
                 source,
@@ -289,11 +367,19 @@ pub fn check_output_dir(path: &Path, what: &str) -> Result<(), Error> {
     if path.is_dir() {
         return Err(fail("is a folder".into()));
     }
-    let dir = parent_dir(path);
+    // A symbolic link is written through: its target's folder is the one
+    // that must exist and be writable.
+    let target = write_target(path)?;
+    let via = if target != path {
+        format!(" (the symbolic link points to {})", target.display())
+    } else {
+        String::new()
+    };
+    let dir = parent_dir(&target);
     match std::fs::metadata(&dir) {
         Err(_) => {
             return Err(fail(format!(
-                "output folder {} does not exist",
+                "output folder {} does not exist{via}",
                 dir.display()
             )));
         }
@@ -304,7 +390,7 @@ pub fn check_output_dir(path: &Path, what: &str) -> Result<(), Error> {
     }
     if !dir_writable(&dir) {
         return Err(fail(format!(
-            "output folder {} is not writable",
+            "output folder {} is not writable{via}",
             dir.display()
         )));
     }
@@ -810,6 +896,22 @@ pub fn to_srgb8(linear: f32, scale: f32) -> u8 {
     let v = linear * scale;
     let v = if v.is_nan() { 0.0 } else { v.clamp(0.0, 1.0) };
     (srgb_encode(v) * 255.0 + 0.5) as u8
+}
+
+/// Encodes `rgb`, 8-bit RGB rows of `width` x `height` pixels, as a PNG
+/// (the phase and study plots).
+pub fn encode_rgb8_png(width: u32, height: u32, rgb: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    {
+        let fail = |e: png::EncodingError| format!("PNG encoding failed: {e}");
+        let mut enc = png::Encoder::new(&mut out, width, height);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        let mut w = enc.write_header().map_err(fail)?;
+        w.write_image_data(rgb).map_err(fail)?;
+        w.finish().map_err(fail)?;
+    }
+    Ok(out)
 }
 
 /// Encodes the mean as an 8-bit sRGB PNG (see [`write_png_preview`]).
