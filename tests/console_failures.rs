@@ -24,6 +24,18 @@ const BASE: [&str; 6] = [
     "8",
 ];
 
+/// A one-pixel estimate of `scene` (`--no-timings` is of the EXR header,
+/// and `--pixel` writes none: the flag would be refused).
+fn pixel_args(scene: &str) -> Vec<&str> {
+    let mut v: Vec<&str> = BASE
+        .iter()
+        .copied()
+        .filter(|a| *a != "--no-timings")
+        .collect();
+    v.extend_from_slice(&[scene, "--pixel", "3,3"]);
+    v
+}
+
 fn full() -> File {
     File::options()
         .write(true)
@@ -50,7 +62,7 @@ fn a_result_that_cannot_be_written_is_an_error_not_a_panic() {
     let d = tmp_dir("console_stdout_full");
     let fog = scenes_dir().join("fog-box.toml");
     let fog = fog.to_str().unwrap();
-    let pixel = with(&BASE, &[fog, "--pixel", "3,3"]);
+    let pixel = pixel_args(fog);
     let o = run_full(&d, &pixel, true, false);
     let e = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{e}");
@@ -143,7 +155,7 @@ fn diagnostics_that_cannot_be_written_do_not_change_the_render() {
         );
     }
     // The pixel estimate still reaches stdout.
-    let o = run_full(&d, &with(&BASE, &[fog, "--pixel", "3,3"]), false, true);
+    let o = run_full(&d, &pixel_args(fog), false, true);
     assert_eq!(o.status.code(), Some(0));
     assert!(text(&o.stdout).starts_with("pixel (3, 3):"));
     // A failing command keeps its status (1, not 101) when its error
