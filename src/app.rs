@@ -1240,18 +1240,33 @@ impl StudyOptions {
 }
 
 /// `voltrace study STUDY.toml [--shard I/N] [--reference [--merge]] [--collect]`.
-pub fn study_command(opts: &StudyOptions) -> Result<()> {
+///
+/// A reference part (`--reference --shard I/N`) stops at the first SIGINT or
+/// SIGTERM after the tiles in flight, saves its state and exits with 128 +
+/// signal, like a render; every other stage ends at the first signal (what
+/// it finished is on disk already: rows are written as they come).
+pub fn study_command(opts: &StudyOptions) -> Result<RenderStatus> {
     let stage = opts.stage(&|k| std::env::var(k).ok())?;
-    crate::study::run::run(
+    let sigs = if matches!(stage, Stage::ReferencePart { .. }) {
+        Some(signals::Signals::install()?)
+    } else {
+        signals::exit_on_signal()?;
+        None
+    };
+    let run = crate::study::run::run(
         &opts.study,
         &crate::study::RunOptions {
             out: opts.out.clone(),
             threads: opts.threads,
             quiet: opts.quiet,
             stage,
+            interrupt: sigs.as_ref().map(|s| std::sync::Arc::clone(&s.flag)),
         },
-    )
-    .map(|_| ())
+    )?;
+    Ok(match sigs.and_then(|s| s.received()) {
+        Some(sig) if run.interrupted => RenderStatus::Interrupted(sig),
+        _ => RenderStatus::Done,
+    })
 }
 
 /// `voltrace compare TEST.exr REFERENCE.exr`.

@@ -341,11 +341,10 @@ fn main() -> ExitCode {
         Err(e) => return clap_exit(&e),
     };
     let done = |r: voltrace::error::Result<()>| r.map(|()| RenderStatus::Done);
-    // A render installs its own handlers (the first signal stops it
-    // cleanly); the other commands end at the first signal, without
-    // leaving temporary files.
-    if let Some(Command::Phase(_) | Command::Study(_) | Command::Compare(_) | Command::Merge(_)) =
-        &cli.command
+    // A render and a study install their own handlers (the first signal
+    // stops a render or a study's reference part cleanly); the other
+    // commands end at the first signal, without leaving temporary files.
+    if let Some(Command::Phase(_) | Command::Compare(_) | Command::Merge(_)) = &cli.command
         && let Err(e) = app::signals::exit_on_signal()
     {
         voltrace::diag!("error: {e}");
@@ -358,7 +357,7 @@ fn main() -> ExitCode {
         }),
         Some(Command::Render(a)) => app::render_command(&render_options(*a)),
         Some(Command::Phase(a)) => done(app::phase_command(&a.spec, &a.out, a.samples, a.seed)),
-        Some(Command::Study(a)) => done(app::study_command(&app::StudyOptions {
+        Some(Command::Study(a)) => app::study_command(&app::StudyOptions {
             study: a.study,
             out: a.out,
             threads: a.threads,
@@ -367,7 +366,7 @@ fn main() -> ExitCode {
             reference: a.reference,
             merge: a.merge,
             collect: a.collect,
-        })),
+        }),
         Some(Command::Compare(a)) => done(app::compare_command(
             &a.test,
             &a.reference,

@@ -37,6 +37,7 @@ fn stage(study: &Path, out: &Path, stage: Stage) -> voltrace::error::Result<Stud
             threads: Some(2),
             quiet: true,
             stage,
+            ..RunOptions::default()
         },
     )
 }
@@ -275,6 +276,46 @@ fn a_time_ladder_is_sharded_with_pilots_measured_once() {
     );
 }
 
+/// The study of [`setup`] with a reference long enough to be caught
+/// mid-render (seconds); returns the study's folder.
+fn long_reference(name: &str) -> PathBuf {
+    let f = setup(name);
+    let text = std::fs::read_to_string(&f)
+        .unwrap()
+        .replace("spp = 32\n", "spp = 12000\n");
+    assert!(text.contains("spp = 12000"));
+    std::fs::write(&f, text).unwrap();
+    f.parent().unwrap().to_path_buf()
+}
+
+/// `voltrace study --reference --shard 0/2` into `d/out`, one thread, its
+/// state written every `every` seconds.
+fn reference_task(d: &Path, out: &str, every: &str) -> std::process::Command {
+    let mut c = common::voltrace(d);
+    c.args([
+        "study",
+        "study.toml",
+        "--out",
+        out,
+        "--reference",
+        "--shard",
+        "0/2",
+        "--quiet",
+    ])
+    .args(["--threads", "1"])
+    .env("VOLTRACE_CHECKPOINT_EVERY", every);
+    c
+}
+
+/// The folder of the reference's parts under `d/out` (one reference).
+fn parts_folder(d: &Path, out: &str) -> Option<PathBuf> {
+    let dir = d.join(out).join("cache").join("reference-parts");
+    std::fs::read_dir(&dir)
+        .ok()?
+        .next()
+        .map(|k| k.unwrap().path())
+}
+
 /// A reference-part task killed after a periodic write of its state
 /// (`I-of-N.partial.npz`, every `VOLTRACE_CHECKPOINT_EVERY` seconds)
 /// continues from it when run again, to the bytes of the part rendered in
@@ -283,51 +324,17 @@ fn a_time_ladder_is_sharded_with_pilots_measured_once() {
 #[test]
 fn a_killed_reference_part_task_continues_its_state() {
     use std::time::{Duration, Instant};
-    let f = setup("reference_resume");
-    let d = f.parent().unwrap().to_path_buf();
-    // A reference long enough to be caught mid-render (seconds).
-    let text = std::fs::read_to_string(&f)
-        .unwrap()
-        .replace("spp = 32\n", "spp = 12000\n");
-    assert!(text.contains("spp = 12000"));
-    std::fs::write(&f, text).unwrap();
-    let task = |out: &str| {
-        let mut c = common::voltrace(&d);
-        c.args([
-            "study",
-            "study.toml",
-            "--out",
-            out,
-            "--reference",
-            "--shard",
-            "0/2",
-            "--quiet",
-        ])
-        .args(["--threads", "1"])
-        .env("VOLTRACE_CHECKPOINT_EVERY", "0.05");
-        c
-    };
+    let d = long_reference("reference_resume");
+    let task = |out: &str| reference_task(&d, out, "0.05");
     let status = task("whole").status().unwrap();
     assert!(status.success());
-    let part_in = |out: &str| {
-        let dir = d.join(out).join("cache").join("reference-parts");
-        std::fs::read_dir(&dir)
-            .unwrap()
-            .next()
-            .unwrap()
-            .unwrap()
-            .path()
-    };
-    let whole = part_in("whole").join("0-of-2.npz");
+    let whole = parts_folder(&d, "whole").unwrap().join("0-of-2.npz");
     let mut child = task("cut").spawn().unwrap();
     let start = Instant::now();
     let state = loop {
-        let dir = d.join("cut").join("cache").join("reference-parts");
-        let found = std::fs::read_dir(&dir).ok().and_then(|mut e| {
-            e.next()
-                .map(|k| k.unwrap().path().join("0-of-2.partial.npz"))
-                .filter(|p| p.is_file())
-        });
+        let found = parts_folder(&d, "cut")
+            .map(|k| k.join("0-of-2.partial.npz"))
+            .filter(|p| p.is_file());
         if let Some(p) = found {
             break p;
         }
@@ -360,4 +367,57 @@ fn a_killed_reference_part_task_continues_its_state() {
         !state.exists(),
         "the state was left beside the finished part"
     );
+}
+
+/// A reference-part task stopped by SIGTERM (a Slurm time limit, `scancel`)
+/// between its periodic state writes saves its state first, exits with 143
+/// (128 + SIGTERM), and the same command continues it to the bytes of the
+/// part rendered in one go (before, the study ended at the signal and lost
+/// everything since the last periodic write: here, with one write an hour,
+/// all of it; fails at the parent: no state file).
+#[cfg(unix)]
+#[test]
+fn a_reference_part_task_stopped_by_sigterm_saves_its_state() {
+    use std::time::{Duration, Instant};
+    let d = long_reference("reference_sigterm");
+    let task = |out: &str| reference_task(&d, out, "3600");
+    assert!(task("whole").status().unwrap().success());
+    let whole = parts_folder(&d, "whole").unwrap().join("0-of-2.npz");
+    let mut child = task("cut").spawn().unwrap();
+    let start = Instant::now();
+    // The parts' folder is made just before the render starts.
+    let dir = loop {
+        if let Some(k) = parts_folder(&d, "cut") {
+            break k;
+        }
+        assert!(child.try_wait().unwrap().is_none(), "the task ended early");
+        assert!(start.elapsed() < Duration::from_secs(60), "no render");
+        std::thread::sleep(Duration::from_millis(5));
+    };
+    std::thread::sleep(Duration::from_millis(300));
+    let ok = std::process::Command::new("kill")
+        .args(["-TERM", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    assert!(ok);
+    let status = child.wait().unwrap();
+    let (state, cut) = (dir.join("0-of-2.partial.npz"), dir.join("0-of-2.npz"));
+    assert!(
+        !cut.exists(),
+        "the task finished before the signal: make the reference longer"
+    );
+    assert_eq!(status.code(), Some(143), "{status:?}");
+    let (meta, _) = voltrace::render::part::read_header(&state)
+        .unwrap_or_else(|e| panic!("no state after SIGTERM: {e}"));
+    // Some pixel has samples (the tiles in flight were finished); under a
+    // heavy load the fewest may still be 0.
+    assert!(
+        !meta.complete && meta.spp_done[1] > 0,
+        "{:?}",
+        meta.spp_done
+    );
+    assert!(task("cut").status().unwrap().success());
+    assert_eq!(std::fs::read(&cut).unwrap(), std::fs::read(&whole).unwrap());
+    assert!(!state.exists());
 }

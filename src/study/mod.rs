@@ -71,6 +71,7 @@ pub fn run_study(
             threads,
             quiet,
             stage: Stage::All,
+            interrupt: None,
         },
     )
     .map(|_| ())

@@ -31,6 +31,7 @@ use crate::render::part::{self, Info, Kind};
 use crate::render::{self, Controls, Finish, Job, RenderState};
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
 /// The reference image and how it was obtained (for the report).
 pub struct Reference {
@@ -406,17 +407,32 @@ pub(super) enum PartDone {
     Wrote(PathBuf),
     /// Nothing to do, and why.
     Skipped(&'static str),
+    /// Stopped by the interrupt flag after the tiles in flight: its state
+    /// was written to `state` (`I-of-N.partial.npz`), which the next run of
+    /// the same task continues.
+    Interrupted {
+        /// The state file written.
+        state: PathBuf,
+        /// Samples per pixel done in every pixel of the part.
+        done: u32,
+        /// Samples per pixel of the part.
+        of: u32,
+    },
 }
 
 /// `--reference --shard I/N`: renders task `index` of `count`'s part of the
 /// reference, unless the reference is a file, is cached already, the task's
-/// share is empty, or its part is there already.
+/// share is empty, or its part is there already. A set `interrupt` (the
+/// first SIGINT or SIGTERM: a Slurm time limit, `scancel`) stops it after
+/// the tiles in flight and writes its state, as a render's checkpoint is
+/// written, so no work since the last periodic state write is lost.
 pub(super) fn render_part(
     study: &Study,
     out: &Path,
     index: u32,
     count: u32,
     bar: &Bar,
+    interrupt: Option<&AtomicBool>,
 ) -> Result<PartDone> {
     if from_file(study)?.is_some() {
         return Ok(PartDone::Skipped("the reference is an EXR file"));
@@ -500,9 +516,21 @@ pub(super) fn render_part(
         let mut controls = Controls {
             checkpoint_every_s: Some(checkpoint_every_s()),
             checkpoint: Some(&mut write_state),
+            interrupt,
             ..Controls::default()
         };
-        render::pass::run(&scene, &mut state, &mut controls, bar)?;
+        let finish = render::pass::run(&scene, &mut state, &mut controls, bar)?;
+        if finish == Finish::Interrupted && !state.is_complete() {
+            // Unlike the periodic writes, a failure here is an error: the
+            // task's work would be lost without a word.
+            part::write(&state_path, &state, &info)?;
+            let (done, _) = state.spp_done();
+            return Ok(PartDone::Interrupted {
+                state: state_path.clone(),
+                done,
+                of: samples.end - samples.start,
+            });
+        }
     }
     part::write(&path, &state, &info)?;
     if state_path.is_file() {

@@ -42,6 +42,8 @@ use crate::render;
 use crate::scene::Scene;
 use std::collections::HashSet;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 
 // Items that lived here before the plan / run / report split, at their old
 // paths.
@@ -60,6 +62,10 @@ pub struct RunOptions {
     pub quiet: bool,
     /// Which part of the study to run (default: all of it).
     pub stage: Stage,
+    /// Set (by a signal handler) to stop a reference part after the tiles
+    /// in flight and save its state (`--reference --shard I/N`; the other
+    /// stages end at the first signal: `app::signals::exit_on_signal`).
+    pub interrupt: Option<Arc<AtomicBool>>,
 }
 
 /// What [`run`] did.
@@ -73,6 +79,9 @@ pub struct StudyRun {
     pub measured: usize,
     /// Rows found finished and skipped.
     pub skipped: usize,
+    /// A reference part stopped by [`RunOptions::interrupt`] (its state
+    /// saved for the next run of the same command).
+    pub interrupted: bool,
 }
 
 fn keep(e: &Option<String>) -> String {
@@ -88,7 +97,7 @@ pub fn run(path: &Path, opts: &RunOptions) -> Result<StudyRun> {
     let stage = opts.stage;
     crate::render::with_threads(opts.threads, || match stage {
         Stage::Reference | Stage::ReferencePart { .. } | Stage::ReferenceMerge => {
-            reference_stage(&study, &out, quiet, stage)
+            reference_stage(&study, &out, quiet, stage, opts.interrupt.as_deref())
         }
         _ => run_in_pool(&study, &out, quiet, stage),
     })?
@@ -193,6 +202,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     rows,
                     measured: 0,
                     skipped,
+                    interrupted: false,
                 });
             }
         }
@@ -429,6 +439,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
             rows,
             measured,
             skipped,
+            interrupted: false,
         });
     }
     results::aggregate(
@@ -469,6 +480,7 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
         rows,
         measured,
         skipped,
+        interrupted: false,
     })
 }
 
@@ -552,18 +564,33 @@ fn point_images(
 /// The reference stages: `--reference` (in one piece), `--reference
 /// --shard I/N` (a part), `--reference --merge`. The first and the last
 /// also measure a time ladder's pilots.
-fn reference_stage(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<StudyRun> {
+fn reference_stage(
+    study: &Study,
+    out: &Path,
+    quiet: bool,
+    stage: Stage,
+    interrupt: Option<&AtomicBool>,
+) -> Result<StudyRun> {
     let bar = Bar::new(quiet);
     let mut measured = 0;
+    let mut interrupted = false;
     let what = match stage {
         Stage::ReferencePart { index, count } => {
-            match reference::render_part(study, out, index, count, &bar)? {
+            match reference::render_part(study, out, index, count, &bar, interrupt)? {
                 reference::PartDone::Wrote(p) => {
                     measured = 1;
                     format!("wrote the reference part {}", p.display())
                 }
                 reference::PartDone::Skipped(why) => {
                     format!("reference part {index}/{count}: nothing to do ({why})")
+                }
+                reference::PartDone::Interrupted { state, done, of } => {
+                    interrupted = true;
+                    format!(
+                        "reference part {index}/{count} interrupted after {done} of {of} samples \
+                         per pixel; its state is in {} and the same command continues it",
+                        state.display()
+                    )
                 }
             }
         }
@@ -604,5 +631,6 @@ fn reference_stage(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Resu
         rows: Vec::new(),
         measured,
         skipped: 0,
+        interrupted,
     })
 }
