@@ -276,7 +276,7 @@ impl Light {
         }
     }
 
-    /// Total emitted power proxy used in summaries (not for sampling).
+    /// The light's kind, as the scene file names it (for messages).
     pub fn name(&self) -> &'static str {
         match self {
             Light::Area(_) => "area",

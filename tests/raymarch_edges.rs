@@ -152,7 +152,7 @@ fn estimated(text: &str, fine: &Image, pick: impl Fn(u32, u32) -> bool) -> f64 {
 /// difference is within 4 standard errors of the Monte Carlo sum plus the
 /// marcher's own estimated error there (its stated uncertainty); with more
 /// edge levels its error is negligible and the plain 4-stderr test holds.
-/// Before round 15 the silhouette pixels were off by z = -28.6 (2 x 2 grid,
+/// Before 2026-12-25 (hostile round 14b) the silhouette pixels were off by z = -28.6 (2 x 2 grid,
 /// no refinement) with an estimate of 2e-6 of the image.
 #[test]
 fn silhouette_pixels_match_monte_carlo_single_scattering() {
@@ -198,7 +198,7 @@ fn silhouette_pixels_match_monte_carlo_single_scattering() {
 /// The marcher's error estimate covers its error at the silhouette pixels,
 /// measured against a much finer pixel integration (a 16 x 16 grid refined
 /// 6 levels at edges: 1024 rays per pixel side there against 32): summed over
-/// the edge pixels, `measured <= estimate`. Before round 15 the estimate left
+/// the edge pixels, `measured <= estimate`. Before 2026-12-25 (round 14b) the estimate left
 /// the sub-pixel grid out (both of its renders used the same one).
 #[test]
 fn the_estimate_covers_the_pixel_integration_error_at_silhouettes() {

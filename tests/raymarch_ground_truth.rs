@@ -336,6 +336,78 @@ fn the_estimate_reaches_the_summary_and_the_exr_header_and_is_thread_independent
     );
 }
 
+/// The companion coarsens the sub-pixel grid too: with a 2 x 2 grid it is
+/// exactly the render of the coarse settings with one ray per pixel
+/// (hostile round 15 F07: it kept the fine grid, so in point-fog at 16 x 16
+/// the grid's error near the light's `1 / r^2` peak, -13.6% at a pixel and
+/// 2% of the image, was invisible: estimated mean 2.3e-3; now 1.6e-2). At
+/// the parent the companion is the 2 x 2 image and this fails.
+#[test]
+fn the_companion_coarsens_the_sub_pixel_grid() {
+    let text = dedupe_raymarch(&with_raymarch(
+        &box_scene(HOMOGENEOUS, "directional"),
+        "subpixels = 2\nstep = 0.1\nmax_step_depth = 0.1",
+    ));
+    let scene = common::scene_from_str(&text, &raymarch());
+    let (companion, _) = voltrace::integrator::raymarch_error::companion(&scene, 8, 8);
+    let coarse = dedupe_raymarch(&with_raymarch(
+        &text,
+        "subpixels = 1\nstep = 0.2\nmax_step_depth = 0.2\nerror_estimate = false",
+    ));
+    let (_, by_hand) = render(&coarse, &raymarch());
+    assert_eq!(companion, means(&by_hand.image));
+    let (_, fine) = render(&text, &raymarch());
+    assert_eq!(fine.raymarch_error.unwrap().coarse_subpixels, 1);
+}
+
+/// A quadrature at its coarsest has a companion no coarser: the estimate is
+/// blind to its error and says so, in the summary and the header (round 15
+/// F05: one environment direction, estimate 9.7e-3 for a measured 5.6e-2,
+/// said nothing). Fails at the parent (no `blind`).
+#[test]
+fn quadratures_at_their_coarsest_are_reported_blind() {
+    let env = box_scene(HOMOGENEOUS, "environment");
+    let text = dedupe_raymarch(&with_raymarch(&env, "environment_directions = 1"));
+    let scene = common::scene_from_str(&text, &raymarch());
+    let out = common::render(&scene);
+    let est = out.raymarch_error.unwrap();
+    assert_eq!(
+        est.blind.names(),
+        ["raymarch.subpixels", "raymarch.environment_directions"]
+    );
+    assert!(
+        est.header_value()
+            .ends_with(" blind=raymarch.subpixels,raymarch.environment_directions"),
+        "{}",
+        est.header_value()
+    );
+    let summary = voltrace::render::summary(&scene, &out);
+    assert!(
+        summary
+            .contains("blind to the error of raymarch.subpixels, raymarch.environment_directions"),
+        "{summary}"
+    );
+    // Coarsenable settings (and no area light for light_points = 1): none.
+    let text = dedupe_raymarch(&with_raymarch(
+        &env,
+        "subpixels = 2\nenvironment_directions = 4\nlight_points = 1",
+    ));
+    let (_, out) = render(&text, &raymarch());
+    let est = out.raymarch_error.unwrap();
+    assert!(!est.blind.any(), "{:?}", est.blind);
+    assert!(!est.header_value().contains("blind"));
+    // One point per edge on an area light is blind too.
+    let text = dedupe_raymarch(&with_raymarch(
+        &box_scene(HOMOGENEOUS, "area"),
+        "subpixels = 2\nlight_points = 1",
+    ));
+    let (_, out) = render(&text, &raymarch());
+    assert_eq!(
+        out.raymarch_error.unwrap().blind.names(),
+        ["raymarch.light_points"]
+    );
+}
+
 // ---- termination -----------------------------------------------------------
 
 /// A camera inside an unbounded medium of extinction `sigma` (isotropic,

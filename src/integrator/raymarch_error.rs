@@ -5,7 +5,7 @@
 //! with `light_transmittance = "march"`), from the fixed set of environment
 //! directions, from the fixed points on area lights, and from the pixel
 //! integration at edges (the levels of edge refinement, `raymarch.edge_levels`;
-//! module docs of [`super::raymarch`], "Pixels"). Before round 15 the pixel
+//! module docs of [`super::raymarch`], "Pixels"). Before 2026-12-25 the pixel
 //! integration was left out (both renders used the same sub-pixel grid): at
 //! silhouette pixels the error was 3.5 times the estimate (hostile round 14b).
 //! The base grid's error where the radiance is smooth is still not part of
@@ -14,10 +14,21 @@
 //! **How.** After the image (the *fine* render, the one kept) a *coarse
 //! companion* of the whole image is rendered with every quadrature coarser at
 //! once: twice the step, a quarter of the environment directions, half the
-//! area-light points per edge (a quarter of the points) and one level of edge
-//! refinement less (leaves twice as large: the edge error, first order in the
-//! leaf size, about doubles); see
-//! [`coarse_settings`]. The estimate is the difference `|fine - coarse|`,
+//! area-light points per edge (a quarter of the points), half the sub-pixel
+//! grid per axis and one level of edge refinement less (leaves twice as
+//! large, four times with the halved grid: the edge error, first order in
+//! the leaf size, grows as much); see [`coarse_settings`]. Before hostile
+//! round 15 the companion kept the sub-pixel grid, so the grid's error near
+//! a point light's `1 / r^2` peak in fog was invisible to it (point-fog:
+//! -13.6% at a pixel whose estimate said 1.9%).
+//!
+//! **Blind spots.** A quadrature already at its coarsest (one sub-pixel and
+//! no edge refinement, one environment direction under an environment
+//! light, one point per edge on an area light) has a companion no coarser,
+//! so the estimate cannot see its error (round 15 F05: one environment
+//! direction, estimate 9.7e-3 for a measured 5.6e-2): such components are
+//! listed in [`QuadratureError::blind`], in the header (`blind=...`) and in
+//! the summary. The estimate is the difference `|fine - coarse|`,
 //! pixel by pixel and channel by channel. It costs about an eighth of the
 //! fine render under an environment light, a quarter to a half otherwise.
 //!
@@ -31,7 +42,7 @@
 //! `left` rule, or jumps of the integrand along the ray, see docs/SCENES.md)
 //! makes it tight. It can underestimate where component errors of opposite
 //! signs cancel in the coarse image, which is why the aggregate numbers, not
-//! single pixels, are the ones to trust; tests/raymarch_error.rs checks
+//! single pixels, are the ones to trust; tests/raymarch_ground_truth.rs checks
 //! `measured <= estimate` against much finer renders.
 //!
 //! **What is reported** ([`QuadratureError`]):
@@ -45,6 +56,7 @@
 
 use super::{Counters, RayMarchSettings, raymarch};
 use crate::film::Image;
+use crate::light::Light;
 use crate::scene::Scene;
 use rayon::prelude::*;
 use std::time::Instant;
@@ -67,6 +79,11 @@ pub struct QuadratureError {
     pub coarse_light_points: u32,
     /// Edge-refinement levels of the coarse companion.
     pub coarse_edge_levels: u32,
+    /// Sub-pixel grid size per axis of the coarse companion.
+    pub coarse_subpixels: u32,
+    /// The quadratures the estimate cannot see (module docs, "Blind
+    /// spots").
+    pub blind: Blind,
     /// Wall-clock time of the companion render, seconds.
     pub time_s: f64,
     /// Steps the companion took along camera rays.
@@ -78,26 +95,43 @@ impl QuadratureError {
     pub fn summary_line(&self) -> String {
         format!(
             "raymarch quadrature error (estimated against step {}, {} environment directions, \
-             {} light points per edge, {} edge levels, {:.3} s): mean {:.2e}, max {:.2e} at \
-             pixel ({}, {})",
+             {} light points per edge, {}x{} sub-pixels, {} edge levels, {:.3} s): mean {:.2e}, \
+             max {:.2e} at pixel ({}, {}){}",
             self.coarse_step,
             self.coarse_environment_directions,
             self.coarse_light_points,
+            self.coarse_subpixels,
+            self.coarse_subpixels,
             self.coarse_edge_levels,
             self.time_s,
             self.mean_relative,
             self.max_relative,
             self.worst_pixel.0,
-            self.worst_pixel.1
+            self.worst_pixel.1,
+            if self.blind.any() {
+                format!(
+                    "; blind to the error of {} (already at its coarsest: the companion \
+                     cannot be coarser)",
+                    self.blind.names().join(", ")
+                )
+            } else {
+                String::new()
+            }
         )
     }
 
     /// The value of the EXR header attribute `voltrace.raymarch_error`:
     /// `mean=<e> max=<e> pixel=<x>,<y> coarse_step=<h> coarse_directions=<n>
-    /// coarse_light_points=<k> coarse_edge_levels=<l>`.
+    /// coarse_light_points=<k> coarse_subpixels=<s> coarse_edge_levels=<l>`,
+    /// then ` blind=<a>,<b>` if the estimate has blind spots.
     pub fn header_value(&self) -> String {
+        let blind = if self.blind.any() {
+            format!(" blind={}", self.blind.names().join(","))
+        } else {
+            String::new()
+        };
         format!(
-            "mean={:.4e} max={:.4e} pixel={},{} coarse_step={} coarse_directions={} coarse_light_points={} coarse_edge_levels={}",
+            "mean={:.4e} max={:.4e} pixel={},{} coarse_step={} coarse_directions={} coarse_light_points={} coarse_subpixels={} coarse_edge_levels={}{blind}",
             self.mean_relative,
             self.max_relative,
             self.worst_pixel.0,
@@ -105,21 +139,71 @@ impl QuadratureError {
             self.coarse_step,
             self.coarse_environment_directions,
             self.coarse_light_points,
+            self.coarse_subpixels,
             self.coarse_edge_levels
         )
     }
 }
 
+/// The quadratures whose error the estimate cannot see: those the scene
+/// uses that are at their coarsest already (module docs, "Blind spots").
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Blind {
+    /// One sub-pixel and no edge refinement: the pixel is a point sample.
+    pub pixel: bool,
+    /// One direction for an environment light.
+    pub environment: bool,
+    /// One point per edge on an area light.
+    pub light_points: bool,
+}
+
+impl Blind {
+    /// The blind spots of `scene` rendered with `fine`.
+    pub fn of(scene: &Scene, fine: &RayMarchSettings) -> Self {
+        let environment = scene
+            .lights
+            .iter()
+            .any(|l| matches!(l, Light::Environment { .. }));
+        let area = scene.lights.iter().any(|l| matches!(l, Light::Area(_)));
+        Self {
+            pixel: fine.subpixels <= 1 && fine.edge_levels == 0,
+            environment: fine.environment_directions <= 1 && environment,
+            light_points: fine.light_points <= 1 && area,
+        }
+    }
+
+    /// Whether there is any.
+    pub fn any(&self) -> bool {
+        self.pixel || self.environment || self.light_points
+    }
+
+    /// The settings at their coarsest, by their scene-file keys.
+    pub fn names(&self) -> Vec<&'static str> {
+        let mut v = Vec::new();
+        if self.pixel {
+            v.push("raymarch.subpixels");
+        }
+        if self.environment {
+            v.push("raymarch.environment_directions");
+        }
+        if self.light_points {
+            v.push("raymarch.light_points");
+        }
+        v
+    }
+}
+
 /// The coarse companion's settings: twice the step, a quarter of the
-/// environment directions, half the area-light points per edge (each at
-/// least 1), one level of edge refinement less (none below 0), everything
-/// else as in `fine`.
+/// environment directions, half the area-light points per edge and half
+/// the sub-pixel grid per axis (each at least 1), one level of edge
+/// refinement less (none below 0), everything else as in `fine`.
 pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     RayMarchSettings {
         step: 2.0 * fine.step,
         max_step_depth: 2.0 * fine.max_step_depth,
         environment_directions: (fine.environment_directions / 4).max(1),
         light_points: (fine.light_points / 2).max(1),
+        subpixels: (fine.subpixels / 2).max(1),
         edge_levels: fine.edge_levels.saturating_sub(1),
         error_estimate: false,
         ..*fine
@@ -143,6 +227,8 @@ pub fn estimate(scene: &Scene, fine: &Image) -> QuadratureError {
         coarse_environment_directions: rm.environment_directions,
         coarse_light_points: rm.light_points,
         coarse_edge_levels: rm.edge_levels,
+        coarse_subpixels: rm.subpixels,
+        blind: Blind::of(scene, &scene.settings.raymarch),
         time_s: start.elapsed().as_secs_f64(),
         march_steps,
     }
@@ -154,7 +240,7 @@ pub fn estimate(scene: &Scene, fine: &Image) -> QuadratureError {
 /// threads.
 pub fn companion(scene: &Scene, w: u32, h: u32) -> (Vec<[f64; 3]>, u64) {
     let rm = coarse_settings(&scene.settings.raymarch);
-    let n = scene.settings.raymarch.subpixels.pow(2);
+    let n = rm.subpixels.pow(2);
     let rows: Vec<(Vec<[f64; 3]>, u64)> = (0..h)
         .into_par_iter()
         .map(|y| {
