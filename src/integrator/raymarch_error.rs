@@ -8,8 +8,8 @@
 //! module docs of [`super::raymarch`], "Pixels"). Before 2026-12-25 the pixel
 //! integration was left out (both renders used the same sub-pixel grid): at
 //! silhouette pixels the error was 3.5 times the estimate (hostile round 14b).
-//! The base grid's error where the radiance is smooth is still not part of
-//! it.
+//! The base grid's error is part of it too (the companion halves the grid:
+//! below).
 //!
 //! **How.** After the image (the *fine* render, the one kept) a *coarse
 //! companion* of the whole image is rendered with every quadrature coarser at
