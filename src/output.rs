@@ -775,6 +775,23 @@ pub fn read_exr(path: &Path) -> Result<(Image, Vec<(String, String)>), Error> {
         find(name).ok_or_else(|| file_error(path, format!("EXR has no '{name}' channel")))
     };
     let (r, g, b) = (need(channels::R)?, need(channels::G)?, need(channels::B)?);
+    // A variance layer is all three channels or none: a missing one read
+    // as 0 made the pixel's error bar that of the other two (hostile round
+    // 15 F08: "uses both variance layers" without variance.G).
+    let variance = [
+        channels::VARIANCE_R,
+        channels::VARIANCE_G,
+        channels::VARIANCE_B,
+    ];
+    let has = |name: &str| layer.channel_data.list.iter().any(|c| c.name.eq(name));
+    if variance.iter().any(|c| has(c))
+        && let Some(missing) = variance.iter().find(|c| !has(c))
+    {
+        return Err(file_error(
+            path,
+            format!("EXR has a variance layer without its '{missing}' channel"),
+        ));
+    }
     let zeros = || vec![0.0f32; n];
     let vr = find(channels::VARIANCE_R).unwrap_or_else(zeros);
     let vg = find(channels::VARIANCE_G).unwrap_or_else(zeros);

@@ -309,4 +309,25 @@ fn an_exr_with_a_negative_variance_or_a_broken_count_is_refused() {
             "{e}"
         );
     }
+    // A variance layer without one of its channels (round 15 F08: the
+    // missing one read as 0). Without any, it is an image without a layer.
+    for (layer, refused) in [(&["variance.R", "variance.B"][..], true), (&[][..], false)] {
+        let path = d.join("partial_layer.exr");
+        let (w, h) = (4usize, 3usize);
+        let plane = |v: f32| FlatSamples::F32(vec![v; w * h]);
+        let mut list = vec![
+            AnyChannel::new("R", plane(0.5)),
+            AnyChannel::new("G", plane(0.5)),
+            AnyChannel::new("B", plane(0.5)),
+        ];
+        list.extend(layer.iter().map(|&c| AnyChannel::new(c, plane(0.01))));
+        exr::prelude::Image::from_channels((w, h), AnyChannels::sort(list.into()))
+            .write()
+            .to_file(&path)
+            .unwrap();
+        match read_exr(&path) {
+            Err(e) => assert!(refused && e.to_string().contains("'variance.G'"), "{e}"),
+            Ok(_) => assert!(!refused, "a layer without variance.G was read"),
+        }
+    }
 }

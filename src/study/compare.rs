@@ -64,6 +64,10 @@ pub fn format_metrics(
         match (has_variance(test), has_variance(reference)) {
             (true, true) => "uses both variance layers",
             (true, false) => "uses the test image's variance layer: the reference has none",
+            _ if untestable && test.samples.iter().all(|&n| n == 1) => {
+                "the test image has one sample per pixel, whose variance is unknown: its noise \
+                 cannot be told from bias (render at least 2 samples per pixel for this test)"
+            }
             _ if untestable => {
                 "the test image has no variance layer: its noise cannot be told from bias \
                  (a Monte Carlo image needs its variance layer for this test)"
@@ -168,7 +172,11 @@ pub fn pixel_z_scan(test: &Image, reference: &Image) -> PixelScan {
 /// the normal tail the threshold assumes).
 pub fn format_pixel_scan(s: &PixelScan, spp: f64) -> String {
     let Some((z, (x, y, c))) = s.worst else {
-        return "per-pixel z     not tested: neither image has a variance estimate".into();
+        // Round 15 F08: this said "neither image has a variance estimate"
+        // for a 1-spp test image against a reference that had one.
+        return "per-pixel z     not tested: no pixel channel has a variance estimate (a pixel \
+                of one sample in the test image has none)"
+            .into();
     };
     let verdict = if spp < 32.0 {
         format!(
@@ -250,6 +258,10 @@ pub fn write_error_image(path: &Path, test: &Image, reference: &Image, eps: f64)
 /// differ; +3.5 without the layer).
 fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<(Image, bool)> {
     let (mut img, attrs) = output::read_exr(path)?;
+    check_measurable(&img, &attrs).map_err(|message| Error::File {
+        file: path.to_path_buf(),
+        message,
+    })?;
     let exact = output::is_ray_marched(&attrs);
     if exact {
         img.variance.fill([0.0; 3]);
@@ -261,49 +273,78 @@ fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<
     Ok((img, exact))
 }
 
+/// Why `img` (read from an EXR with header attributes `attrs`) cannot be
+/// measured, if it cannot: the metrics need finite pixels and finite
+/// variances (a NaN or infinite one makes them NaN: name the pixel instead;
+/// hostile round 15 F08: `variance.R = inf` read bias^2 = NaN), and every
+/// pixel rendered: an image with a `samples` layer and pixels without a
+/// sample (an interrupted render's unfinished tiles) would count those as
+/// measured zeros (hostile round 5: z = 48 against the complete render of
+/// which every finished tile was a bitwise copy), and so would one whose
+/// header says it is unfinished and whose every count is 0 (round 15 F02:
+/// a render interrupted before its first tile read MSE 0.63, "sample count
+/// unknown", and was taken as a study's reference). A file without counts
+/// (another renderer's) has all counts 0 and no `voltrace.status`.
+pub fn check_measurable(
+    img: &Image,
+    attrs: &[(String, String)],
+) -> std::result::Result<(), String> {
+    let at = |i: usize| (i as u32 % img.width, i as u32 / img.width);
+    if let Some(i) = img
+        .mean
+        .iter()
+        .position(|p| !p.iter().all(|v| v.is_finite()))
+    {
+        let (x, y) = at(i);
+        return Err(format!(
+            "pixel ({x}, {y}) is {:?}: the metrics need finite pixels",
+            img.mean[i]
+        ));
+    }
+    if let Some(i) = img
+        .variance
+        .iter()
+        .position(|p| !p.iter().all(|v| v.is_finite()))
+    {
+        let (x, y) = at(i);
+        return Err(format!(
+            "the variance of pixel ({x}, {y}) is {:?}: the metrics need finite variances (an \
+             infinite one, where a render's values overflowed, is an error bar of no use)",
+            img.variance[i]
+        ));
+    }
+    let empty = img.samples.iter().filter(|&&n| n == 0).count();
+    if empty > 0 && empty < img.samples.len() {
+        let (x, y) = at(img.samples.iter().position(|&n| n == 0).unwrap_or(0));
+        return Err(format!(
+            "{empty} of {} pixels have no samples (first ({x}, {y})): an interrupted or \
+             partial render, whose unrendered pixels the metrics would count as zeros; \
+             compare complete renders (resume it first)",
+            img.samples.len()
+        ));
+    }
+    let status = attrs
+        .iter()
+        .find(|(k, _)| k == output::attributes::STATUS)
+        .map(|(_, v)| v.as_str());
+    if empty == img.samples.len()
+        && let Some(status) = status.filter(|s| *s != "complete")
+    {
+        return Err(format!(
+            "no pixel has a sample (voltrace.status = {status}: a render stopped before its \
+             first tile finished), so the metrics would count every pixel as a measured zero; \
+             resume it first"
+        ));
+    }
+    Ok(())
+}
+
 /// `voltrace compare`: prints the metrics of `test` against `reference` and
 /// writes the error image if asked.
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     let mut notes = Vec::new();
     let (t, t_exact) = read_for_metrics(test, "test", &mut notes)?;
     let (r, _) = read_for_metrics(reference, "reference", &mut notes)?;
-    // Metrics over a NaN or infinite pixel are NaN: name the pixel instead.
-    for (path, img) in [(test, &t), (reference, &r)] {
-        if let Some(i) = img
-            .mean
-            .iter()
-            .position(|p| !p.iter().all(|v| v.is_finite()))
-        {
-            let (x, y) = (i as u32 % img.width, i as u32 / img.width);
-            return Err(Error::File {
-                file: path.to_path_buf(),
-                message: format!(
-                    "pixel ({x}, {y}) is {:?}: the metrics need finite pixels",
-                    img.mean[i]
-                ),
-            });
-        }
-    }
-    // An image with a `samples` layer and pixels without a sample (an
-    // interrupted render's unfinished tiles) would count those as measured
-    // zeros (hostile round 5: z = 48 against the complete render of which
-    // every finished tile was a bitwise copy).
-    for (path, img) in [(test, &t), (reference, &r)] {
-        let empty = img.samples.iter().filter(|&&n| n == 0).count();
-        if empty > 0 && empty < img.samples.len() {
-            let i = img.samples.iter().position(|&n| n == 0).unwrap_or(0);
-            let (x, y) = (i as u32 % img.width, i as u32 / img.width);
-            return Err(Error::File {
-                file: path.to_path_buf(),
-                message: format!(
-                    "{empty} of {} pixels have no samples (first ({x}, {y})): an interrupted or \
-                     partial render, whose unrendered pixels the metrics would count as zeros; \
-                     compare complete renders (resume it first)",
-                    img.samples.len()
-                ),
-            });
-        }
-    }
     let m = metrics::metrics(&t, &r, COMPARE_EPSILON, t_exact).map_err(|message| Error::File {
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
@@ -337,6 +378,40 @@ pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Res
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn images_that_cannot_be_measured_are_named() {
+        let status = |v: &str| vec![(output::attributes::STATUS.to_string(), v.to_string())];
+        let mut im = Image::new(4, 4);
+        // No counts and no status: another renderer's file.
+        assert_eq!(check_measurable(&im, &[]), Ok(()));
+        // Every count 0 in an unfinished render (round 15 F02).
+        let e = check_measurable(&im, &status("interrupted")).unwrap_err();
+        assert!(
+            e.contains("no pixel has a sample") && e.contains("interrupted"),
+            "{e}"
+        );
+        im.samples.fill(8);
+        assert_eq!(check_measurable(&im, &status("complete")), Ok(()));
+        im.samples[5] = 0;
+        let e = check_measurable(&im, &[]).unwrap_err();
+        assert!(
+            e.contains("1 of 16 pixels have no samples (first (1, 1))"),
+            "{e}"
+        );
+        im.samples[5] = 8;
+        // An infinite variance (round 15 F08: bias^2 = NaN).
+        im.variance[6] = [0.0, f32::INFINITY, 0.0];
+        let e = check_measurable(&im, &[]).unwrap_err();
+        assert!(
+            e.contains("variance of pixel (2, 1)") && e.contains("inf"),
+            "{e}"
+        );
+        im.variance[6] = [0.0; 3];
+        im.mean[7] = [f32::NAN, 0.0, 0.0];
+        let e = check_measurable(&im, &[]).unwrap_err();
+        assert!(e.contains("pixel (3, 1)") && e.contains("NaN"), "{e}");
+    }
+
     use super::*;
 
     #[test]

@@ -95,6 +95,10 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
         file: study.file.clone(),
         message: format!("reference.file = \"{file}\": cannot read the reference image: {e}"),
     })?;
+    super::compare::check_measurable(&image, &attrs).map_err(|m| Error::File {
+        file: study.file.clone(),
+        message: format!("reference.file = \"{file}\": {m}"),
+    })?;
     // A ray-marched file is deterministic too (see `without_spread`).
     if output::is_ray_marched(&attrs) {
         image.variance.fill([0.0; 3]);
