@@ -439,7 +439,7 @@ enum Start {
     /// chosen).
     Fresh(Job),
     /// The checkpoint being resumed.
-    Resumed(RenderState),
+    Resumed(Box<RenderState>),
 }
 
 impl Start {
@@ -606,8 +606,10 @@ fn initial_state(
         }
         state.job =
             Job::with_size(job.width, job.height, spp, None, Some(job.crop)).map_err(usage)?;
+        // A companion covers the old range only.
+        state.companion = None;
     }
-    Ok(Start::Resumed(state))
+    Ok(Start::Resumed(Box::new(state)))
 }
 
 /// The ray marcher with a time limit is refused, naming where the limit
@@ -847,7 +849,7 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         start => {
             let mut state = match start {
                 Start::Fresh(job) => RenderState::new(job, scene.media.len()),
-                Start::Resumed(state) => state,
+                Start::Resumed(state) => *state,
             };
             let finish = {
                 // A checkpoint is a safety net: one that cannot be written
@@ -885,7 +887,13 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
                 checkpoint_error = Some(e);
             }
             let out = state.output(finish);
-            if plan.kind != OutputKind::Part {
+            if plan.kind == OutputKind::Part {
+                // What `voltrace merge` needs for `voltrace.raymarch_error`
+                // (complete parts of a raymarch render with the estimate).
+                let scene = &scene;
+                let state = &mut state;
+                with_threads(opts.threads, move || render::attach_companion(scene, state))?;
+            } else {
                 // Only a part file is written from the film itself; an image
                 // is written from `out`, so the film (160 bytes per pixel)
                 // goes before the encoders allocate theirs.
@@ -1086,7 +1094,30 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
     }
     let start = std::time::Instant::now();
     let mut merged = render::merge::merge(&opts.parts)?;
-    let out = merged.state.output(Finish::Complete);
+    let mut out = merged.state.output(Finish::Complete);
+    // The companions the parts rendered, merged exactly like the film: the
+    // single render's estimate, bit for bit.
+    out.raymarch_error = merged
+        .state
+        .companion
+        .as_ref()
+        .map(|c| c.estimate(&out.image));
+    if !merged.lacking_companion.is_empty() {
+        let names: Vec<String> = merged
+            .lacking_companion
+            .iter()
+            .map(|p| p.display().to_string())
+            .collect();
+        crate::diag!(
+            "warning: merge: {} of the {} parts hold no coarse companion of the ray marcher \
+             ({}; written by a build before 2026-12-25, or an interrupted part): the merged \
+             output has no voltrace.raymarch_error (render those parts again with this build \
+             to get it)",
+            names.len(),
+            opts.parts.len(),
+            names.join(", ")
+        );
+    }
     if plan.kind != OutputKind::Part {
         merged.state.release_film();
     }
@@ -1128,6 +1159,9 @@ pub fn merge_command(opts: &MergeOptions) -> Result<()> {
         }
         for (name, m) in info.medium_names.iter().zip(&c.media) {
             s.push_str(&render::medium_line(name, m, paths));
+        }
+        if let Some(e) = &out.raymarch_error {
+            s.push_str(&format!("\n{}", e.summary_line()));
         }
         crate::diag!("{s}\nwrote {written}");
     }

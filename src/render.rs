@@ -193,12 +193,34 @@ pub fn render(scene: &Scene, progress: &dyn Progress) -> RenderOutput {
 /// Adds the ray marcher's quadrature-error estimate to `out` when the scene
 /// asks for one (`raymarch` with `raymarch.error_estimate`) and `out` is a
 /// complete render of the whole image (the estimate renders a coarse companion
-/// of the whole image: parts, crops and interrupted renders get none).
+/// of the whole image: parts, crops and interrupted renders get none; a
+/// complete part gets the companion of its share instead,
+/// [`attach_companion`], and `voltrace merge` the estimate from them).
 pub fn attach_raymarch_error(scene: &Scene, out: &mut RenderOutput) {
-    let wanted = scene.settings.integrator == IntegratorKind::RayMarch
-        && scene.settings.raymarch.error_estimate;
-    if wanted && out.finish == Finish::Complete && out.job.is_full() {
+    if wants_raymarch_error(scene) && out.finish == Finish::Complete && out.job.is_full() {
         out.raymarch_error = Some(raymarch_error::estimate(scene, &out.image));
+    }
+}
+
+/// Whether the scene asks for the ray marcher's quadrature-error estimate
+/// (`raymarch` with `raymarch.error_estimate`).
+pub fn wants_raymarch_error(scene: &Scene) -> bool {
+    scene.settings.integrator == IntegratorKind::RayMarch && scene.settings.raymarch.error_estimate
+}
+
+/// Renders the coarse companion of a complete `state` (its window, its
+/// whole sample range) into [`RenderState::companion`] when the scene asks
+/// for the estimate and the state has none yet, so that a part carries what
+/// `voltrace merge` needs for `voltrace.raymarch_error`. An incomplete
+/// state (interrupted) gets none.
+pub fn attach_companion(scene: &Scene, state: &mut RenderState) {
+    if wants_raymarch_error(scene) && state.is_complete() && state.companion.is_none() {
+        let job = &state.job;
+        state.companion = Some(raymarch_error::Companion::render(
+            scene,
+            job.crop,
+            job.samples.clone(),
+        ));
     }
 }
 

@@ -429,3 +429,162 @@ print("ok", meta["spp_done"])
     assert!(String::from_utf8_lossy(&out.stdout).starts_with("ok [5, 5]"));
     assert!(bytes(&d.join("p.npz")) == bytes(&d.join("q.npz")));
 }
+
+/// A `raymarch` render (the deterministic ray marcher, with its default
+/// `raymarch.error_estimate = true`) of the point-lit fog, 2 x 2 sub-pixel
+/// cells: 4 sample indices per pixel.
+fn raymarch_args<'a>(scene: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut a = vec![
+        "render",
+        scene,
+        "--integrator",
+        "raymarch",
+        "--resolution",
+        "40,28",
+        "-q",
+        "--no-timings",
+    ];
+    a.extend_from_slice(extra);
+    a
+}
+
+/// `part` as a build before 2026-12-25 wrote it: no `raymarch_companion`
+/// in `meta.json`, no `coarse_*` arrays.
+fn strip_companion(part: &Path, out: &Path) {
+    use std::io::{Read, Write};
+    let mut zin = zip::ZipArchive::new(std::fs::File::open(part).unwrap()).unwrap();
+    let mut zout = zip::ZipWriter::new(std::fs::File::create(out).unwrap());
+    let options =
+        zip::write::SimpleFileOptions::DEFAULT.compression_method(zip::CompressionMethod::Stored);
+    let mut found = false;
+    for i in 0..zin.len() {
+        let mut f = zin.by_index(i).unwrap();
+        let name = f.name().to_string();
+        let mut data = Vec::new();
+        f.read_to_end(&mut data).unwrap();
+        if name.starts_with("coarse_") {
+            found = true;
+            continue;
+        }
+        if name == "meta.json" {
+            let mut meta: serde_json::Value = serde_json::from_slice(&data).unwrap();
+            assert!(
+                meta.as_object_mut()
+                    .unwrap()
+                    .remove("raymarch_companion")
+                    .is_some(),
+                "{} has no raymarch_companion",
+                part.display()
+            );
+            data = serde_json::to_vec_pretty(&meta).unwrap();
+        }
+        zout.start_file(name, options).unwrap();
+        zout.write_all(&data).unwrap();
+    }
+    zout.finish().unwrap();
+    assert!(found, "{} has no coarse_* arrays", part.display());
+}
+
+/// The merged EXR of a ray-marched render split by sample ranges, by crops
+/// and by both is byte for byte the single render's, its
+/// `voltrace.raymarch_error` included (each part renders the coarse
+/// companion of its pixels and samples into exact binned sums, merged like
+/// the film; before 2026-12-25 the merged file had no estimate). A merged
+/// part keeps the companion. Parts of an older build, without it, still
+/// merge: the same pixels, no attribute, and a warning naming them.
+#[test]
+fn raymarch_parts_merge_with_the_error_estimate() {
+    let d = tmp_dir("merge_raymarch");
+    let scene = scenes_dir().join("point-fog.toml");
+    let scene = scene.to_str().unwrap();
+    let ra = |extra: &[&str]| {
+        run_ok(&d, &raymarch_args(scene, extra));
+    };
+    ra(&["--out", "full.exr"]);
+    let full = bytes(&d.join("full.exr"));
+    let estimate = common::exr_attribute(&d.join("full.exr"), "voltrace.raymarch_error")
+        .expect("the single render has voltrace.raymarch_error");
+    assert!(estimate.starts_with("mean="), "{estimate}");
+    let same = |name: &str, what: &str| {
+        let got = common::exr_attribute(&d.join(name), "voltrace.raymarch_error");
+        assert_eq!(got.as_deref(), Some(estimate.as_str()), "{what}");
+        assert!(
+            bytes(&d.join(name)) == full,
+            "{what}: the merged EXR differs from the single render's"
+        );
+    };
+    // Sample ranges (the sub-pixel cells), shuffled.
+    for (r, name) in [("0..1", "s0.npz"), ("1..3", "s1.npz"), ("3..4", "s2.npz")] {
+        ra(&["--samples", r, "--out", name]);
+    }
+    merge(&d, &["s2.npz", "s0.npz", "s1.npz"], "m_ranges.exr");
+    same("m_ranges.exr", "sample ranges");
+    // Crops, not on tile edges.
+    for (c, name) in [
+        ("0,0,23,11", "c0.npz"),
+        ("23,0,40,11", "c1.npz"),
+        ("0,11,40,28", "c2.npz"),
+    ] {
+        ra(&["--crop", c, "--out", name]);
+    }
+    merge(&d, &["c1.npz", "c2.npz", "c0.npz"], "m_crops.exr");
+    same("m_crops.exr", "crops");
+    // Both, with one pass per sample (--samples-per-pass 1).
+    ra(&[
+        "--crop",
+        "0,0,40,17",
+        "--samples",
+        "0..2",
+        "--out",
+        "x0.npz",
+    ]);
+    ra(&[
+        "--crop",
+        "0,0,40,17",
+        "--samples",
+        "2..4",
+        "--samples-per-pass",
+        "1",
+        "--out",
+        "x1.npz",
+    ]);
+    ra(&["--crop", "0,17,40,28", "--out", "x2.npz"]);
+    merge(&d, &["x2.npz", "x1.npz", "x0.npz"], "m_mix.exr");
+    same("m_mix.exr", "crops and sample ranges");
+    // A merged part keeps the companion: merged again, the same EXR.
+    merge(&d, &["s1.npz", "s0.npz", "s2.npz"], "merged.npz");
+    assert!(entries(&d.join("merged.npz")).contains(&"coarse_bins.npy".to_string()));
+    merge(&d, &["merged.npz"], "m_part.exr");
+    same("m_part.exr", "a merged part merged again");
+    // Parts of an older build: merged without the estimate, with a warning.
+    strip_companion(&d.join("s0.npz"), &d.join("old0.npz"));
+    strip_companion(&d.join("s1.npz"), &d.join("old1.npz"));
+    let err = merge(&d, &["old0.npz", "old1.npz", "s2.npz"], "m_old.exr");
+    assert!(
+        err.contains("hold no coarse companion")
+            && err.contains("old0.npz")
+            && err.contains("old1.npz")
+            && !err.contains("s2.npz"),
+        "{err}"
+    );
+    assert!(common::exr_attribute(&d.join("m_old.exr"), "voltrace.raymarch_error").is_none());
+    let (a, _) = voltrace::output::read_exr(&d.join("m_old.exr")).unwrap();
+    let (b, _) = voltrace::output::read_exr(&d.join("full.exr")).unwrap();
+    assert!(a == b, "the pixels of old parts merged differ");
+    // A render without the estimate (other integrators) says nothing.
+    run_ok(&d, &render_args(&["--samples", "0..6", "--out", "v0.npz"]));
+    run_ok(&d, &render_args(&["--samples", "6..12", "--out", "v1.npz"]));
+    let err = merge(&d, &["v0.npz", "v1.npz"], "v.exr");
+    assert!(!err.contains("companion"), "{err}");
+    assert!(
+        !entries(&d.join("v0.npz"))
+            .iter()
+            .any(|e| e.starts_with("coarse_"))
+    );
+}
+
+/// The entry names of a part file.
+fn entries(part: &Path) -> Vec<String> {
+    let z = zip::ZipArchive::new(std::fs::File::open(part).unwrap()).unwrap();
+    z.file_names().map(str::to_string).collect()
+}

@@ -21,6 +21,15 @@
 //! pixel by pixel and channel by channel. It costs about an eighth of the
 //! fine render under an environment light, a quarter to a half otherwise.
 //!
+//! **Parts.** The companion's pixels are summed like the fine film's, in the
+//! exact binned sums of [`crate::film::binned`] ([`Companion`]): a render cut
+//! into parts (`voltrace render --crop/--samples ... --out P.npz`) renders
+//! the companion of each part's pixels and sample indices, the part stores
+//! it (`coarse_*` arrays, docs/PARTS.md), and `voltrace merge` adds them up
+//! into the companion of the whole image, the same bits as the one rendered
+//! by the single render, so the merged `voltrace.raymarch_error` is the
+//! single render's.
+//!
 //! **Why it is honest.** If each refinement (step / 2, directions x 4, points
 //! x 4) at least halves that component's error, the fine error is at most
 //! `|fine - coarse|` (with `e_c >= 2 e_f`: `|f - c| >= e_c - e_f >= e_f`). At
@@ -44,9 +53,10 @@
 //!   and the pixel where it is.
 
 use super::{Counters, RayMarchSettings, raymarch};
-use crate::film::Image;
+use crate::film::{Film, Image, Rect};
 use crate::scene::Scene;
 use rayon::prelude::*;
+use std::ops::Range;
 use std::time::Instant;
 
 /// The ray marcher's estimate of its own quadrature error (see the module
@@ -67,24 +77,30 @@ pub struct QuadratureError {
     pub coarse_light_points: u32,
     /// Edge-refinement levels of the coarse companion.
     pub coarse_edge_levels: u32,
-    /// Wall-clock time of the companion render, seconds.
+    /// Wall-clock time of the companion render, seconds (NaN when merged
+    /// from parts, which hold no times).
     pub time_s: f64,
     /// Steps the companion took along camera rays.
     pub march_steps: u64,
 }
 
 impl QuadratureError {
-    /// One line for the render summary.
+    /// One line for the render summary (the companion's time when known:
+    /// not for a merge, whose parts hold no times).
     pub fn summary_line(&self) -> String {
         format!(
             "raymarch quadrature error (estimated against step {}, {} environment directions, \
-             {} light points per edge, {} edge levels, {:.3} s): mean {:.2e}, max {:.2e} at \
+             {} light points per edge, {} edge levels{}): mean {:.2e}, max {:.2e} at \
              pixel ({}, {})",
             self.coarse_step,
             self.coarse_environment_directions,
             self.coarse_light_points,
             self.coarse_edge_levels,
-            self.time_s,
+            if self.time_s.is_finite() {
+                format!(", {:.3} s", self.time_s)
+            } else {
+                String::new()
+            },
             self.mean_relative,
             self.max_relative,
             self.worst_pixel.0,
@@ -126,56 +142,168 @@ pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     }
 }
 
+/// The quadratures of a coarse companion: what `voltrace.raymarch_error`
+/// names it by ([`coarse_settings`] of the render's settings).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Coarse {
+    /// Step, scene units.
+    pub step: f32,
+    /// Environment directions.
+    pub environment_directions: u32,
+    /// Area-light points per edge.
+    pub light_points: u32,
+    /// Edge-refinement levels.
+    pub edge_levels: u32,
+}
+
+impl Coarse {
+    /// The companion's quadratures for a render with ray-marcher settings
+    /// `fine`.
+    pub fn of(fine: &RayMarchSettings) -> Self {
+        let rm = coarse_settings(fine);
+        Self {
+            step: rm.step,
+            environment_directions: rm.environment_directions,
+            light_points: rm.light_points,
+            edge_levels: rm.edge_levels,
+        }
+    }
+}
+
+/// The coarse companion of a window of the image and a range of its sample
+/// indices (the sub-pixel cells), as the fine image is kept: a [`Film`] of
+/// the window, whose pixels hold the exact binned sums of
+/// [`crate::film::binned`]. Companions of any split of the image into
+/// windows and sample ranges therefore merge ([`Companion::merge_at`]) into
+/// the same bits as the companion of the whole image rendered in one go,
+/// which is what lets `voltrace merge` write the single render's
+/// `voltrace.raymarch_error`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Companion {
+    /// Its quadratures.
+    pub coarse: Coarse,
+    /// Its pixel statistics (film coordinates: the window's).
+    pub film: Film,
+    /// Steps it took along camera rays.
+    pub march_steps: u64,
+}
+
+impl Companion {
+    /// An empty companion of a `w x h` window.
+    pub fn empty(coarse: Coarse, w: u32, h: u32) -> Self {
+        Self {
+            coarse,
+            film: Film::new(w, h),
+            march_steps: 0,
+        }
+    }
+
+    /// Renders the companion of window `crop` (global image pixels) over
+    /// the sample indices `samples`. Deterministic: each sample is computed
+    /// on its own and summed exactly, whatever the number of threads.
+    pub fn render(scene: &Scene, crop: Rect, samples: Range<u32>) -> Self {
+        let rm = coarse_settings(&scene.settings.raymarch);
+        let mut film = Film::new(crop.width(), crop.height());
+        let march_steps = film
+            .tiles_mut()
+            .into_par_iter()
+            .map(|tile| {
+                let mut counters = Counters::new(scene.media.len());
+                let r = tile.rect;
+                for (i, px) in tile.pixels.iter_mut().enumerate() {
+                    let x = crop.x0 + r.x0 + i as u32 % r.width();
+                    let y = crop.y0 + r.y0 + i as u32 / r.width();
+                    for s in samples.clone() {
+                        px.add(raymarch::pixel_sample(scene, &rm, x, y, s, &mut counters));
+                    }
+                }
+                counters.march_steps
+            })
+            .sum();
+        Self {
+            coarse: Coarse::of(&scene.settings.raymarch),
+            film,
+            march_steps,
+        }
+    }
+
+    /// Adds `other`, a companion of disjoint samples of the window whose
+    /// corner is `(x0, y0)` in this one's coordinates. Exact
+    /// ([`crate::film::PixelStats::merge`]).
+    pub fn merge_at(&mut self, other: &Companion, x0: u32, y0: u32) {
+        let f = &other.film;
+        for y in 0..f.height() {
+            for x in 0..f.width() {
+                let px = *f.pixel(x, y);
+                self.film.pixel_mut(x0 + x, y0 + y).merge(&px);
+            }
+        }
+        self.march_steps += other.march_steps;
+    }
+
+    /// The mean of every pixel, row-major; a pixel with a non-finite sample
+    /// is NaN (left out by [`compare`]).
+    pub fn means(&self) -> Vec<[f64; 3]> {
+        let f = &self.film;
+        (0..f.height())
+            .flat_map(|y| (0..f.width()).map(move |x| f.pixel(x, y)))
+            .map(|p| {
+                if p.nonfinite() > 0 {
+                    [f64::NAN; 3]
+                } else {
+                    p.mean().to_array()
+                }
+            })
+            .collect()
+    }
+
+    /// The estimate for the fine image `fine` (this companion must be of
+    /// the whole image, all its samples). `time_s` is NaN: the caller that
+    /// timed the companion fills it in.
+    pub fn estimate(&self, fine: &Image) -> QuadratureError {
+        assert_eq!(
+            (self.film.width(), self.film.height()),
+            (fine.width, fine.height),
+            "the companion is of the whole image"
+        );
+        let w = fine.width as usize;
+        let (mean_relative, max_relative, worst) = compare(fine, &self.means());
+        QuadratureError {
+            mean_relative,
+            max_relative,
+            worst_pixel: ((worst % w) as u32, (worst / w) as u32),
+            coarse_step: self.coarse.step,
+            coarse_environment_directions: self.coarse.environment_directions,
+            coarse_light_points: self.coarse.light_points,
+            coarse_edge_levels: self.coarse.edge_levels,
+            time_s: f64::NAN,
+            march_steps: self.march_steps,
+        }
+    }
+}
+
 /// Renders the coarse companion of `fine` (the image the scene's settings
-/// produced) and compares. Deterministic: each pixel is computed on its own
-/// and the sums are taken in pixel order, whatever the number of threads.
+/// produced, the whole image) and compares. Deterministic: each pixel is
+/// computed on its own, its samples summed exactly ([`Companion`]), and the
+/// comparison's sums are taken in pixel order, whatever the number of
+/// threads.
 pub fn estimate(scene: &Scene, fine: &Image) -> QuadratureError {
     let start = Instant::now();
-    let rm = coarse_settings(&scene.settings.raymarch);
-    let w = fine.width;
-    let (coarse, march_steps) = companion(scene, w, fine.height);
-    let (mean_relative, max_relative, worst) = compare(fine, &coarse);
+    let n = scene.settings.raymarch.subpixels.pow(2);
+    let c = Companion::render(scene, Rect::full(fine.width, fine.height), 0..n);
     QuadratureError {
-        mean_relative,
-        max_relative,
-        worst_pixel: ((worst % w as usize) as u32, (worst / w as usize) as u32),
-        coarse_step: rm.step,
-        coarse_environment_directions: rm.environment_directions,
-        coarse_light_points: rm.light_points,
-        coarse_edge_levels: rm.edge_levels,
         time_s: start.elapsed().as_secs_f64(),
-        march_steps,
+        ..c.estimate(fine)
     }
 }
 
 /// The coarse companion ([`coarse_settings`]) of the scene's whole image
-/// (`w x h` pixels), row-major, and the steps it took along camera rays.
-/// Deterministic: each pixel is computed on its own, whatever the number of
-/// threads.
+/// (`w x h` pixels): its pixel means row-major ([`Companion::means`]), and
+/// the steps it took along camera rays.
 pub fn companion(scene: &Scene, w: u32, h: u32) -> (Vec<[f64; 3]>, u64) {
-    let rm = coarse_settings(&scene.settings.raymarch);
     let n = scene.settings.raymarch.subpixels.pow(2);
-    let rows: Vec<(Vec<[f64; 3]>, u64)> = (0..h)
-        .into_par_iter()
-        .map(|y| {
-            let mut counters = Counters::new(scene.media.len());
-            let row = (0..w)
-                .map(|x| {
-                    let mut sum = [0.0f64; 3];
-                    for s in 0..n {
-                        let l = raymarch::pixel_sample(scene, &rm, x, y, s, &mut counters);
-                        for (acc, v) in sum.iter_mut().zip(l.to_array()) {
-                            *acc += v as f64;
-                        }
-                    }
-                    sum.map(|v| v / n as f64)
-                })
-                .collect();
-            (row, counters.march_steps)
-        })
-        .collect();
-    let march_steps = rows.iter().map(|r| r.1).sum();
-    (rows.into_iter().flat_map(|r| r.0).collect(), march_steps)
+    let c = Companion::render(scene, Rect::full(w, h), 0..n);
+    (c.means(), c.march_steps)
 }
 
 /// `(sum |f - c| / sum |f|, max |f - c| / max(|f|, mean |f|), index of the

@@ -15,6 +15,7 @@ use super::part::{self, Info, Meta};
 use super::{Job, RenderState};
 use crate::error::Error;
 use crate::film::Rect;
+use crate::integrator::raymarch_error::Companion;
 
 /// The merged render.
 #[derive(Clone, Debug)]
@@ -23,6 +24,12 @@ pub struct Merged {
     pub state: RenderState,
     /// What the parts recorded about the render.
     pub info: Info,
+    /// Parts without the ray marcher's coarse companion, when the render
+    /// asked for its estimate (`raymarch` with `raymarch.error_estimate`):
+    /// parts of a build before 2026-12-25, or interrupted parts whose
+    /// samples another part finishes. The merged state then has no
+    /// companion (and the merged image no `voltrace.raymarch_error`).
+    pub lacking_companion: Vec<PathBuf>,
 }
 
 /// One part's coverage: its file, its window, its range start, its tiling
@@ -263,9 +270,17 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, Error> {
         }
     })?;
     let mut state = RenderState::new(job, first.counters.media.len());
+    let mut companion = None;
+    let mut lacking_companion = Vec::new();
     for c in &cover {
         let p = part::read(c.path)?;
         let crop = p.state.job.crop;
+        match &p.state.companion {
+            Some(pc) => companion
+                .get_or_insert_with(|| Companion::empty(pc.coarse, first.width, first.height))
+                .merge_at(pc, crop.x0, crop.y0),
+            None => lacking_companion.push(c.path.to_path_buf()),
+        }
         for y in 0..crop.height() {
             for x in 0..crop.width() {
                 let px = *p.state.film.pixel(x, y);
@@ -276,8 +291,25 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, Error> {
     }
     let spp = state.job.range_len();
     state.tile_done.iter_mut().for_each(|d| *d = spp);
+    if lacking_companion.is_empty() {
+        state.companion = companion;
+    } else if !wants_companion(first) {
+        lacking_companion.clear();
+    }
     Ok(Merged {
         state,
         info: first.info(),
+        lacking_companion,
     })
+}
+
+/// Whether the parts are of a render that asks for the ray marcher's
+/// estimate: the identity's settings lines (`settings_lines`, the pretty
+/// `Debug` form) hold the ray marcher's block only for `raymarch`, and its
+/// `error_estimate: true,` line when the estimate is on.
+fn wants_companion(meta: &Meta) -> bool {
+    meta.identity
+        .settings
+        .iter()
+        .any(|l| l.trim() == "error_estimate: true,")
 }

@@ -27,13 +27,17 @@
 //! | `variance.npy` | `float64 [H, W, 3]` | variance of the mean (convenience) |
 //! | `sum.npy` | `float64 [H, W, 3]` | sum of the samples (convenience, rounded) |
 //! | `sum_sq.npy` | `float64 [H, W, 3]` | sum of their squares (convenience, rounded) |
+//! | `coarse_bins.npy`, `coarse_tops.npy`, `coarse_count.npy`, `coarse_nonfinite.npy` | as `bins`, `tops`, `count`, `nonfinite` | the ray marcher's coarse companion ([`Companion`]) over the window and the whole range: only in complete parts of `raymarch` renders with `raymarch.error_estimate`, when `meta.json` has `raymarch_companion` ([`CompanionMeta`]) |
 //!
 //! The exact sum of channel `c` of a pixel is
 //! `sum_i bins[..., c, 0, i] * 2^(32 (top - 2 + i) - 149)` and of its squares
 //! `sum_i bins[..., c, 1, i] * 2^(32 (top - 2 + i) - 298)`; the convenience
 //! arrays are these rounded to `float64`, and the mean and variance computed
 //! from them as the EXR's are. Only the bins, tops and counts are read back.
-//! Every pixel of tile `t` satisfies `count + nonfinite = tile_done[t]`.
+//! Every pixel of tile `t` satisfies `count + nonfinite = tile_done[t]`, and
+//! every companion pixel `coarse_count + coarse_nonfinite = B - A`. Files
+//! without `raymarch_companion` (builds before 2026-12-25) are read with no
+//! companion.
 
 use std::fs::File;
 use std::io::BufReader;
@@ -50,6 +54,7 @@ use crate::estimator::MediumStats;
 use crate::film::binned::Quantity;
 use crate::film::{Film, Rect};
 use crate::integrator::Counters;
+use crate::integrator::raymarch_error::{Coarse, Companion};
 
 /// `meta.json`'s `format`.
 pub const FORMAT: &str = "voltrace-part";
@@ -188,6 +193,29 @@ pub struct Meta {
     /// Setup time of the run that wrote it, seconds (checkpoints only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub setup_time_s: Option<f64>,
+    /// The ray marcher's coarse companion, when the file holds its arrays
+    /// (complete parts of `raymarch` renders with `raymarch.error_estimate`;
+    /// absent in files of builds before 2026-12-25).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub raymarch_companion: Option<CompanionMeta>,
+}
+
+/// `meta.json`'s `raymarch_companion`: the coarse companion's quadratures
+/// (what `voltrace.raymarch_error` names) and the steps it took.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompanionMeta {
+    /// Step, scene units (an `f32`, stored widened to `f64` so that it
+    /// reads back exactly).
+    pub coarse_step: f64,
+    /// Environment directions.
+    pub coarse_environment_directions: u32,
+    /// Area-light points per edge.
+    pub coarse_light_points: u32,
+    /// Edge-refinement levels.
+    pub coarse_edge_levels: u32,
+    /// Steps the companion took along camera rays.
+    pub march_steps: u64,
 }
 
 impl Meta {
@@ -260,6 +288,13 @@ pub fn write(path: &Path, state: &RenderState, info: &Info) -> Result<(), Error>
         preview_exposure: info.preview_exposure,
         render_time_s: (info.kind == Kind::Checkpoint).then_some(state.render_time_s),
         setup_time_s: (info.kind == Kind::Checkpoint).then_some(info.setup_time_s),
+        raymarch_companion: state.companion.as_ref().map(|c| CompanionMeta {
+            coarse_step: c.coarse.step as f64,
+            coarse_environment_directions: c.coarse.environment_directions,
+            coarse_light_points: c.coarse.light_points,
+            coarse_edge_levels: c.coarse.edge_levels,
+            march_steps: c.march_steps,
+        }),
     };
     let json = serde_json::to_vec_pretty(&meta)
         .map_err(|e| file_error(path, format!("cannot encode meta.json: {e}")))?;
@@ -279,24 +314,7 @@ pub fn write(path: &Path, state: &RenderState, info: &Info) -> Result<(), Error>
             &[film.tiles_y() as usize, film.tiles_x() as usize],
             |push| state.tile_done.iter().for_each(|&d| push(d)),
         )?;
-        z.array::<i64>("bins", &[h, w, 3, 2, 3], |push| {
-            for p in rows() {
-                for s in p.windows() {
-                    s.bins().into_iter().for_each(&mut *push);
-                }
-            }
-        })?;
-        z.array::<u8>("tops", &[h, w, 3, 2], |push| {
-            for p in rows() {
-                p.windows().iter().for_each(|s| push(s.raw_top()));
-            }
-        })?;
-        z.array::<u32>("count", &[h, w], |push| {
-            rows().for_each(|p| push(p.count()))
-        })?;
-        z.array::<u32>("nonfinite", &[h, w], |push| {
-            rows().for_each(|p| push(p.nonfinite()))
-        })?;
+        write_film(&mut z, "", film)?;
         z.array::<f64>("mean", &[h, w, 3], |push| {
             moments
                 .iter()
@@ -317,8 +335,75 @@ pub fn write(path: &Path, state: &RenderState, info: &Info) -> Result<(), Error>
                 (0..3).for_each(|c| push(p.sum_of_squares(c).value(Quantity::SumOfSquares)));
             }
         })?;
+        if let Some(c) = &state.companion {
+            write_film(&mut z, COMPANION_PREFIX, &c.film)?;
+        }
         z.finish()?;
         Ok(())
+    })
+}
+
+/// Prefix of the companion's arrays (`coarse_bins`, ...).
+const COMPANION_PREFIX: &str = "coarse_";
+
+/// The exact statistics of `film`, row-major: `{prefix}bins`, `{prefix}tops`,
+/// `{prefix}count`, `{prefix}nonfinite`.
+fn write_film<W: std::io::Write + std::io::Seek>(
+    z: &mut NpzWriter<W>,
+    prefix: &str,
+    film: &Film,
+) -> std::io::Result<()> {
+    let (w, h) = (film.width() as usize, film.height() as usize);
+    let rows = || (0..film.height()).flat_map(|y| (0..film.width()).map(move |x| film.pixel(x, y)));
+    z.array::<i64>(&format!("{prefix}bins"), &[h, w, 3, 2, 3], |push| {
+        for p in rows() {
+            for s in p.windows() {
+                s.bins().into_iter().for_each(&mut *push);
+            }
+        }
+    })?;
+    z.array::<u8>(&format!("{prefix}tops"), &[h, w, 3, 2], |push| {
+        for p in rows() {
+            p.windows().iter().for_each(|s| push(s.raw_top()));
+        }
+    })?;
+    z.array::<u32>(&format!("{prefix}count"), &[h, w], |push| {
+        rows().for_each(|p| push(p.count()))
+    })?;
+    z.array::<u32>(&format!("{prefix}nonfinite"), &[h, w], |push| {
+        rows().for_each(|p| push(p.nonfinite()))
+    })
+}
+
+/// Reads what [`write_film`] wrote into `film` (of the arrays' size).
+fn read_film<R: std::io::Read + std::io::Seek>(
+    z: &mut NpzReader<R>,
+    prefix: &str,
+    film: &mut Film,
+) -> Result<(), String> {
+    let (w, h) = (film.width() as usize, film.height() as usize);
+    // The arrays are row-major; the film is tile-major.
+    let at = |film: &Film, i: usize| film.offset((i % w) as u32, (i / w) as u32);
+    {
+        let mut cached = (usize::MAX, 0);
+        z.array::<i64>(&format!("{prefix}bins"), &[h, w, 3, 2, 3], |i, v| {
+            if cached.0 != i / 18 {
+                cached = (i / 18, at(film, i / 18));
+            }
+            film.pixels_mut_raw()[cached.1].raw_mut().0[(i / 3) % 6][i % 3] = v;
+        })?;
+    }
+    z.array::<u8>(&format!("{prefix}tops"), &[h, w, 3, 2], |i, v| {
+        let o = at(film, i / 6);
+        film.pixels_mut_raw()[o].raw_mut().1[i % 6] = v;
+    })?;
+    z.array::<u32>(&format!("{prefix}count"), &[h, w], |i, v| {
+        let o = at(film, i);
+        *film.pixels_mut_raw()[o].raw_mut().2 = v;
+    })?;
+    z.array::<u32>(&format!("{prefix}nonfinite"), &[h, w], |i, v| {
+        let o = at(film, i);
+        *film.pixels_mut_raw()[o].raw_mut().3 = v;
     })
 }
 
@@ -389,35 +474,8 @@ pub fn read(path: &Path) -> Result<Part, Error> {
     let fail = |m: String| file_error(path, m);
     let mut z = open(path)?;
     let (meta, job, tile_done) = read_meta_from(path, &mut z)?;
-    let (w, h) = (job.crop.width() as usize, job.crop.height() as usize);
     let mut film = Film::with_tile(job.crop.width(), job.crop.height(), meta.tile);
-    // The arrays are row-major; the film is tile-major.
-    let at = |film: &Film, i: usize| film.offset((i % w) as u32, (i / w) as u32);
-    {
-        let mut cached = (usize::MAX, 0);
-        z.array::<i64>("bins", &[h, w, 3, 2, 3], |i, v| {
-            if cached.0 != i / 18 {
-                cached = (i / 18, at(&film, i / 18));
-            }
-            film.pixels_mut_raw()[cached.1].raw_mut().0[(i / 3) % 6][i % 3] = v;
-        })
-        .map_err(fail)?;
-    }
-    z.array::<u8>("tops", &[h, w, 3, 2], |i, v| {
-        let o = at(&film, i / 6);
-        film.pixels_mut_raw()[o].raw_mut().1[i % 6] = v;
-    })
-    .map_err(fail)?;
-    z.array::<u32>("count", &[h, w], |i, v| {
-        let o = at(&film, i);
-        *film.pixels_mut_raw()[o].raw_mut().2 = v;
-    })
-    .map_err(fail)?;
-    z.array::<u32>("nonfinite", &[h, w], |i, v| {
-        let o = at(&film, i);
-        *film.pixels_mut_raw()[o].raw_mut().3 = v;
-    })
-    .map_err(fail)?;
+    read_film(&mut z, "", &mut film).map_err(fail)?;
     for y in 0..film.height() {
         for x in 0..film.width() {
             let p = film.pixel(x, y);
@@ -434,14 +492,66 @@ pub fn read(path: &Path) -> Result<Part, Error> {
             }
         }
     }
+    let companion = match &meta.raymarch_companion {
+        None => None,
+        Some(c) => Some(read_companion(&mut z, &meta, &job, c).map_err(fail)?),
+    };
     let state = RenderState {
         counters: meta.counters.counters(),
         render_time_s: meta.render_time_s.unwrap_or(0.0),
         job,
         film,
         tile_done,
+        companion,
     };
     Ok(Part { meta, state })
+}
+
+/// Reads the companion's arrays of a part whose `meta.json` has
+/// `raymarch_companion` `c`, checking that the part is complete and that
+/// every companion pixel has the job's whole range.
+fn read_companion<R: std::io::Read + std::io::Seek>(
+    z: &mut NpzReader<R>,
+    meta: &Meta,
+    job: &Job,
+    c: &CompanionMeta,
+) -> Result<Companion, String> {
+    if !meta.complete {
+        return Err(
+            "meta.json: raymarch_companion in an incomplete part (a companion is rendered \
+             only for a complete one)"
+                .into(),
+        );
+    }
+    let coarse = Coarse {
+        step: c.coarse_step as f32,
+        environment_directions: c.coarse_environment_directions,
+        light_points: c.coarse_light_points,
+        edge_levels: c.coarse_edge_levels,
+    };
+    let mut film = Film::with_tile(job.crop.width(), job.crop.height(), meta.tile);
+    read_film(z, COMPANION_PREFIX, &mut film)?;
+    let n = job.range_len() as u64;
+    for y in 0..film.height() {
+        for x in 0..film.width() {
+            let p = film.pixel(x, y);
+            if !p.is_consistent() || p.count() as u64 + p.nonfinite() as u64 != n {
+                return Err(format!(
+                    "companion pixel ({}, {}) is inconsistent (coarse_bins, coarse_tops or \
+                     counts: {} finite + {} non-finite samples, the part's range has {n})",
+                    job.crop.x0 + x,
+                    job.crop.y0 + y,
+                    p.count(),
+                    p.nonfinite()
+                ));
+            }
+        }
+    }
+    Ok(Companion {
+        coarse,
+        film,
+        march_steps: c.march_steps,
+    })
 }
 
 /// The default name of a part file for `job` of the scene whose file stem is

@@ -5,6 +5,7 @@
 use super::{Finish, Job, RenderOutput};
 use crate::film::{Film, Rect};
 use crate::integrator::Counters;
+use crate::integrator::raymarch_error::Companion;
 
 /// A render in progress.
 ///
@@ -24,6 +25,11 @@ pub struct RenderState {
     pub counters: Counters,
     /// Render wall-clock time so far, seconds, summed over runs.
     pub render_time_s: f64,
+    /// The ray marcher's coarse companion of the job's window and whole
+    /// sample range (`raymarch` with `raymarch.error_estimate`, once the job
+    /// is complete: [`super::attach_companion`]; else `None`). A part holds
+    /// it so that `voltrace merge` can write `voltrace.raymarch_error`.
+    pub companion: Option<Companion>,
 }
 
 impl RenderState {
@@ -37,6 +43,7 @@ impl RenderState {
             tile_done: vec![0; tiles],
             counters: Counters::new(n_media),
             render_time_s: 0.0,
+            companion: None,
         }
     }
 
@@ -66,10 +73,12 @@ impl RenderState {
             .offset(self.job.crop.x0, self.job.crop.y0)
     }
 
-    /// Frees the film's memory (an empty 0 x 0 film remains), once the
+    /// Frees the film's memory (an empty 0 x 0 film remains) and the
+    /// companion's, once the
     /// output image has been developed and nothing else will read it.
     pub fn release_film(&mut self) {
         self.film = Film::new(0, 0);
+        self.companion = None;
     }
 
     /// The image so far, with its counts.
