@@ -889,10 +889,13 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
             let out = state.output(finish);
             if plan.kind == OutputKind::Part {
                 // What `voltrace merge` needs for `voltrace.raymarch_error`
-                // (complete parts of a raymarch render with the estimate).
-                let scene = &scene;
-                let state = &mut state;
-                with_threads(opts.threads, move || render::attach_companion(scene, state))?;
+                // (complete parts of a raymarch render with the estimate;
+                // not after a signal, which asks to stop now).
+                if finish == Finish::Complete {
+                    let scene = &scene;
+                    let state = &mut state;
+                    with_threads(opts.threads, move || render::attach_companion(scene, state))?;
+                }
             } else {
                 // Only a part file is written from the film itself; an image
                 // is written from `out`, so the film (160 bytes per pixel)

@@ -519,6 +519,12 @@ fn raymarch_parts_merge_with_the_error_estimate() {
     }
     merge(&d, &["s2.npz", "s0.npz", "s1.npz"], "m_ranges.exr");
     same("m_ranges.exr", "sample ranges");
+    // A re-run part (one thread) has the same bytes, companion included; so
+    // has the single render on one thread.
+    ra(&["--samples", "1..3", "--threads", "1", "--out", "s1b.npz"]);
+    assert!(bytes(&d.join("s1.npz")) == bytes(&d.join("s1b.npz")));
+    ra(&["--threads", "1", "--out", "full1.exr"]);
+    same("full1.exr", "the single render on one thread");
     // Crops, not on tile edges.
     for (c, name) in [
         ("0,0,23,11", "c0.npz"),
