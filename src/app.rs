@@ -281,6 +281,13 @@ fn check_flags(opts: &RenderOptions) -> Result<()> {
              apply to it",
         ));
     }
+    if opts.pixel.is_some() && opts.progress == ProgressMode::Json {
+        // Round 15 F06: --pixel reports no progress, and said nothing.
+        return Err(usage(
+            "--pixel prints one pixel's estimate and reports no progress: --progress json does \
+             not apply to it",
+        ));
+    }
     if opts.pixel.is_some() && opts.no_timings {
         return Err(usage(
             "--pixel prints one pixel's estimate and writes no file: --no-timings (of the EXR \
@@ -649,6 +656,19 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         }
     }
     let mut scene = load_scene(opts.scene.as_deref(), &opts.overrides)?;
+    // Before --pixel's branch: it ignored --spp with the marcher silently
+    // (hostile round 15 F06).
+    if let (Some(asked), true) = (
+        opts.overrides.spp,
+        scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,
+    ) {
+        let n = scene.settings.raymarch.subpixels;
+        crate::diag!(
+            "warning: --spp {asked} does not apply to the ray marcher: its samples are the \
+             {n} x {n} sub-pixel grid (raymarch.subpixels = {n}), {} per pixel",
+            n * n
+        );
+    }
     if let Some((x, y)) = opts.pixel {
         if let Some(t) = scene.settings.time_limit_s {
             crate::diag!(
@@ -663,17 +683,6 @@ pub fn render_command(opts: &RenderOptions) -> Result<RenderStatus> {
         scene.settings.time_limit_s = t.is_finite().then_some(t);
     }
     refuse_marcher_time_limit(&scene, opts)?;
-    if let (Some(asked), true) = (
-        opts.overrides.spp,
-        scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch,
-    ) {
-        let n = scene.settings.raymarch.subpixels;
-        crate::diag!(
-            "warning: --spp {asked} does not apply to the ray marcher: its samples are the \
-             {n} x {n} sub-pixel grid (raymarch.subpixels = {n}), {} per pixel",
-            n * n
-        );
-    }
     let identity = Identity::of(&scene);
     let auto = resume_is_auto(opts);
     let mut resume = opts.resume.clone().filter(|_| !auto);

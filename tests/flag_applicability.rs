@@ -176,6 +176,10 @@ fn flags_that_do_not_apply_to_a_pixel_or_a_quiet_run_are_refused() {
             "--checkpoint-every",
         ),
         (&["--pixel", "1,1", "--no-timings"][..], "--no-timings"),
+        (
+            &["--pixel", "1,1", "--progress", "json"][..],
+            "--progress json",
+        ),
         (&["-q", "--progress", "json"][..], "--progress"),
         (&["--quiet", "--progress", "none"][..], "--progress"),
     ] {
@@ -211,6 +215,16 @@ fn flags_that_do_not_apply_to_a_pixel_or_a_quiet_run_are_refused() {
     assert!(out.status.success(), "{e}");
     assert!(
         e.contains("warning:") && e.contains("render.time_limit") && e.contains("--pixel"),
+        "{e}"
+    );
+    // --spp with the marcher's --pixel is warned about as in a whole render
+    // (round 15 F06: it was not).
+    let e = run_ok(
+        &d,
+        &with(&base, &["--integrator", "raymarch", "--pixel", "1,1"]),
+    );
+    assert!(
+        e.contains("warning: --spp 2 does not apply to the ray marcher"),
         "{e}"
     );
 }
