@@ -204,8 +204,28 @@ impl Study {
             ..Overrides::default()
         };
         crate::scene::build::from_str(&text, folder(&self.scene_file), &self.scene_file, &ov)
-            .map_err(|e| fail(format!("{key}: {}", in_study_terms(&e.to_string()))))
+            .map_err(|e| {
+                fail(format!(
+                    "{key}: {}",
+                    in_study_terms(without_line(&e.to_string()))
+                ))
+            })
     }
+}
+
+/// `message` without the ` (line N)` the scene builder ends it with: the
+/// text it built from is the scene file merged with the study's overrides
+/// and written out again, whose lines are not the file's (hostile round 15
+/// F09: "(line 29)" of a 22-line scene file).
+fn without_line(message: &str) -> &str {
+    if let Some(i) = message.rfind(" (line ")
+        && let Some(n) = message[i + 7..].strip_suffix(')')
+        && !n.is_empty()
+        && n.bytes().all(|b| b.is_ascii_digit())
+    {
+        return &message[..i];
+    }
+    message
 }
 
 /// A scene error as the study file says it: the study's keys stand where
@@ -433,6 +453,19 @@ pub enum Stage {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn scene_errors_lose_the_line_of_the_rebuilt_text() {
+        assert_eq!(
+            super::without_line("./s.toml: raymarch.edge_levels = 9: must be at most 8 (line 29)"),
+            "./s.toml: raymarch.edge_levels = 9: must be at most 8"
+        );
+        assert_eq!(super::without_line("a (line x)"), "a (line x)");
+        assert_eq!(
+            super::without_line("m.obj:12: bad face"),
+            "m.obj:12: bad face"
+        );
+    }
+
     use super::*;
 
     fn loads(costs: &[f64], n: u32) -> Vec<f64> {
