@@ -258,3 +258,333 @@ fn diagnose_edges() {
         d / v.sqrt()
     );
 }
+
+// ---------------------------------------------------------------------------
+// Depth jumps inside one mesh (hostile round 15 F01): the refinement saw a
+// jump between meshes (the signature's path) but not one within a mesh (a
+// step between parallel faces, one smooth object in front of another in the
+// same OBJ), so the image depended on how the geometry was split into files.
+
+/// Writes `objs` (file name, OBJ text) into a fresh scratch folder `dir`
+/// and returns the paths, in order.
+fn write_objs(dir: &str, objs: &[(&str, String)]) -> Vec<String> {
+    let d = common::tmp_dir(dir);
+    objs.iter()
+        .map(|(name, text)| {
+            let p = d.join(name);
+            std::fs::write(&p, text).expect("write obj");
+            p.to_string_lossy().into_owned()
+        })
+        .collect()
+}
+
+/// The quads of the step, scaled by `s`: the lower `z = 0` over `[-2, 2]^2`,
+/// the upper `z = 1` over `[-2, 0.013] x [-2, 2]` (its edge inside pixel 8 of
+/// the 16 x 4 view below), OBJ vertex and face lines (the upper's vertices
+/// numbered from `upper_first`).
+fn step_quads(s: f64, upper_first: usize) -> (String, String) {
+    let lower = [
+        [-2.0, -2.0, 0.0],
+        [2.0, -2.0, 0.0],
+        [2.0, 2.0, 0.0],
+        [-2.0, 2.0, 0.0],
+    ];
+    let upper = [
+        [-2.0, -2.0, 1.0],
+        [0.013, -2.0, 1.0],
+        [0.013, 2.0, 1.0],
+        [-2.0, 2.0, 1.0],
+    ];
+    let quad = |q: [[f64; 3]; 4], k: usize| {
+        let mut t = String::new();
+        for v in q {
+            t += &format!("v {} {} {}\n", v[0] * s, v[1] * s, v[2] * s);
+        }
+        t += &format!("f {} {} {}\nf {} {} {}\n", k, k + 1, k + 2, k, k + 2, k + 3);
+        t
+    };
+    (quad(lower, 1), quad(upper, upper_first))
+}
+
+/// The step scene at scale `s` with meshes `files`: an orthographic camera
+/// looking down at the step, a point light beside it (its intensity scaled
+/// by `s^2`, so the image does not depend on `s`), `render` keys added.
+fn step_scene(s: f64, files: &[String], render: &str) -> String {
+    let mut t = format!(
+        r#"
+[render]
+width = 16
+height = 4
+{render}
+[raymarch]
+step = {step}
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, {from}]
+at = [0.0, 0.0, 0.0]
+width = {s}
+[materials.white]
+type = "diffuse"
+albedo = 0.8
+[[lights]]
+type = "point"
+position = [{lx}, 0.0, {lz}]
+intensity = {i}
+"#,
+        step = 0.02 * s,
+        from = 5.0 * s,
+        lx = 2.0 * s,
+        lz = 3.0 * s,
+        i = 10.0 * s * s,
+    );
+    for f in files {
+        t += &format!("[[meshes]]\nfile = \"{f}\"\nmaterial = \"white\"\n");
+    }
+    t
+}
+
+/// The step in one OBJ and in two at scale `s`.
+fn step_files(s: f64, dir: &str) -> (Vec<String>, Vec<String>) {
+    let (lower, upper) = step_quads(s, 5);
+    let one = write_objs(&format!("{dir}_one"), &[("step.obj", lower + &upper)]);
+    let (lower, upper) = step_quads(s, 1);
+    let two = write_objs(
+        &format!("{dir}_two"),
+        &[("lower.obj", lower), ("upper.obj", upper)],
+    );
+    (one, two)
+}
+
+/// Largest difference between two images' pixels (all channels), relative
+/// to the brightest pixel of `a`.
+fn max_relative_difference(a: &Image, b: &Image) -> f64 {
+    let peak = a
+        .mean
+        .iter()
+        .flat_map(|p| p.iter())
+        .fold(0.0f32, |m, v| m.max(*v)) as f64;
+    let diff = a
+        .mean
+        .iter()
+        .zip(&b.mean)
+        .flat_map(|(p, q)| p.iter().zip(q).map(|(x, y)| (x - y).abs() as f64))
+        .fold(0.0, f64::max);
+    diff / peak
+}
+
+/// `|march - mc| <= 4 se + |march - coarse|` at pixel `(x, y)`, channel 0,
+/// the coarse companion's value from the marcher's own error estimate.
+fn assert_matches_mc(text_rm: &str, rm: &Image, mc: &Image, w: u32, h: u32, x: u32, y: u32) {
+    let scene = common::scene_from_str(text_rm, &Overrides::default());
+    let (coarse, _) = voltrace::integrator::raymarch_error::companion(&scene, w, h);
+    let k = (y * w + x) as usize;
+    let (m, c) = (rm.mean[k][0] as f64, mc.mean[k][0] as f64);
+    let se = (mc.variance[k][0] as f64).sqrt();
+    let est = (m - coarse[k][0]).abs();
+    eprintln!("pixel ({x}, {y}): march {m:.5}, MC {c:.5} +- {se:.5}, estimate {est:.2e}");
+    assert!(
+        (m - c).abs() <= 4.0 * se + est,
+        "pixel ({x}, {y}): march {m:.5}, MC {c:.5} +- {se:.5} (z = {:.1}), estimate {est:.2e}",
+        (m - c) / se
+    );
+}
+
+/// The step between two parallel faces of one mesh is refined like the
+/// same faces as two meshes: the edge pixel (8, 1) matches Monte Carlo
+/// single scattering, and the images agree. Before the fix the one-mesh
+/// pixel read 0.16532 (no refinement: the 2 x 2 grid) against 0.17904 (two
+/// meshes) and MC 0.1787 +- 0.0004 (z = -34; the finding's 8 levels gave
+/// the same 0.16532).
+#[test]
+fn a_step_inside_one_mesh_is_refined_as_between_two_meshes() {
+    let (one, two) = step_files(1.0, "step");
+    let march = "integrator = \"raymarch\"";
+    let a = common::render_str(&step_scene(1.0, &one, march), &Overrides::default()).1;
+    let b = common::render_str(&step_scene(1.0, &two, march), &Overrides::default()).1;
+    let mc_keys = "integrator = \"volpath\"\nmax_depth = 1\nspp = 4096\nseed = 11";
+    let mc = common::render_str(&step_scene(1.0, &two, mc_keys), &Overrides::default()).1;
+    let text = step_scene(1.0, &one, march);
+    assert_matches_mc(&text, &a.image, &mc.image, 16, 4, 8, 1);
+    let d = max_relative_difference(&b.image, &a.image);
+    eprintln!("one mesh against two: max relative difference {d:.2e}");
+    assert!(d <= 1e-5, "one mesh against two: {d:.2e}");
+}
+
+/// The refinement's continuity test has no absolute tolerance: the
+/// one-mesh step scaled by 1e-4 and 1e4 (the light's intensity by the square)
+/// gives the image of the two-mesh step at scale 1.
+#[test]
+fn the_step_is_refined_at_any_scale() {
+    let (_, two) = step_files(1.0, "scale_ref");
+    let march = "integrator = \"raymarch\"";
+    let reference = common::render_str(&step_scene(1.0, &two, march), &Overrides::default()).1;
+    for s in [1e-4, 1e4] {
+        let (one, _) = step_files(s, &format!("scale_{s}"));
+        let out = common::render_str(&step_scene(s, &one, march), &Overrides::default()).1;
+        let d = max_relative_difference(&reference.image, &out.image);
+        eprintln!("scale {s:e}: max relative difference {d:.2e}");
+        assert!(d <= 1e-4, "scale {s:e}: {d:.2e}");
+    }
+}
+
+/// OBJ text of a UV sphere with vertex normals (smooth-shaded), `rings`
+/// rings and `2 rings` segments, vertex indices from `first`; returns the
+/// text and the vertex count.
+fn smooth_sphere(c: [f64; 3], r: f64, rings: usize, first: usize) -> (String, usize) {
+    let segs = 2 * rings;
+    let mut t = String::new();
+    let mut n = 0;
+    let mut vertex = |t: &mut String, d: [f64; 3]| {
+        *t += &format!(
+            "v {} {} {}\nvn {} {} {}\n",
+            c[0] + r * d[0],
+            c[1] + r * d[1],
+            c[2] + r * d[2],
+            d[0],
+            d[1],
+            d[2]
+        );
+        n += 1;
+    };
+    vertex(&mut t, [0.0, 0.0, 1.0]);
+    for i in 1..rings {
+        let th = std::f64::consts::PI * i as f64 / rings as f64;
+        for j in 0..segs {
+            let ph = std::f64::consts::TAU * j as f64 / segs as f64;
+            vertex(&mut t, [th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
+        }
+    }
+    vertex(&mut t, [0.0, 0.0, -1.0]);
+    let ring = |i: usize, j: usize| first + 1 + (i - 1) * segs + j % segs;
+    let (top, bottom) = (first, first + n - 1);
+    let mut f = |a: usize, b: usize, c: usize| t += &format!("f {a}//{a} {b}//{b} {c}//{c}\n");
+    for j in 0..segs {
+        f(top, ring(1, j), ring(1, j + 1));
+        for i in 1..rings - 1 {
+            f(ring(i, j), ring(i + 1, j), ring(i + 1, j + 1));
+            f(ring(i, j), ring(i + 1, j + 1), ring(i, j + 1));
+        }
+        f(ring(rings - 1, j), bottom, ring(rings - 1, j + 1));
+    }
+    (t, n)
+}
+
+/// Two smooth-shaded spheres, the nearer one's silhouette over the farther
+/// one, in `files`, seen by an orthographic camera (16 x 4, view width 1.2).
+fn spheres_scene(files: &[String], render: &str) -> String {
+    let mut t = format!(
+        r#"
+[render]
+width = 16
+height = 4
+{render}
+[camera]
+type = "orthographic"
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+width = 1.2
+[materials.white]
+type = "diffuse"
+albedo = 0.8
+[[lights]]
+type = "point"
+position = [3.0, 0.5, 4.0]
+intensity = 20.0
+"#
+    );
+    for f in files {
+        t += &format!("[[meshes]]\nfile = \"{f}\"\nmaterial = \"white\"\n");
+    }
+    t
+}
+
+/// One smooth sphere in front of another in the same OBJ is refined at the
+/// nearer one's silhouette as when they are two OBJs: the silhouette pixels
+/// match Monte Carlo single scattering, and the images agree. Before the fix
+/// the one-OBJ image missed the silhouette over the farther sphere.
+#[test]
+fn smooth_spheres_in_one_mesh_are_refined_at_their_silhouettes() {
+    let (near, far) = (([-0.2, 0.0, 1.0], 0.33), ([0.25, 0.0, 0.0], 0.5));
+    let (a, na) = smooth_sphere(near.0, near.1, 24, 1);
+    let (b, _) = smooth_sphere(far.0, far.1, 24, 1 + na);
+    let one = write_objs("spheres_one", &[("both.obj", a.clone() + &b)]);
+    let (b1, _) = smooth_sphere(far.0, far.1, 24, 1);
+    let two = write_objs("spheres_two", &[("near.obj", a), ("far.obj", b1)]);
+    let march = "integrator = \"raymarch\"";
+    let ra = common::render_str(&spheres_scene(&one, march), &Overrides::default()).1;
+    let rb = common::render_str(&spheres_scene(&two, march), &Overrides::default()).1;
+    let mc_keys = "integrator = \"volpath\"\nmax_depth = 1\nspp = 4096\nseed = 13";
+    let mc = common::render_str(&spheres_scene(&two, mc_keys), &Overrides::default()).1;
+    // The near sphere's right silhouette, x = 0.13 (pixel 9 of 16 across
+    // [-0.6, 0.6], at 0.73 of its width), over the far sphere, in both
+    // middle rows.
+    let text = spheres_scene(&one, march);
+    for y in [1, 2] {
+        assert_matches_mc(&text, &ra.image, &mc.image, 16, 4, 9, y);
+    }
+    let d = max_relative_difference(&rb.image, &ra.image);
+    eprintln!("one mesh against two: max relative difference {d:.2e}");
+    assert!(d <= 1e-5, "one mesh against two: {d:.2e}");
+}
+
+/// The continuity test does not refine a tessellated plane at its interior
+/// triangle edges: a plane of 16 x 16 quads (512 triangles, one mesh) costs
+/// the rays of the same plane as one quad, and gives its image.
+#[test]
+fn a_tessellated_plane_is_not_refined_inside() {
+    let n = 16;
+    let mut grid = String::new();
+    for j in 0..=n {
+        for i in 0..=n {
+            let (x, z) = (
+                -2.0 + 4.0 * i as f64 / n as f64,
+                -2.0 + 4.0 * j as f64 / n as f64,
+            );
+            grid += &format!("v {x} -0.5 {z}\n");
+        }
+    }
+    for j in 0..n {
+        for i in 0..n {
+            let a = j * (n + 1) + i + 1;
+            let (b, c, d) = (a + 1, a + n + 2, a + n + 1);
+            grid += &format!("f {a} {d} {c}\nf {a} {c} {b}\n");
+        }
+    }
+    let quad = "v -2 -0.5 -2\nv 2 -0.5 -2\nv 2 -0.5 2\nv -2 -0.5 2\nf 1 4 3\nf 1 3 2\n".to_string();
+    let files = write_objs("plane", &[("grid.obj", grid), ("quad.obj", quad)]);
+    let scene = |f: &str| {
+        format!(
+            r#"
+[render]
+width = 16
+height = 16
+integrator = "raymarch"
+[raymarch]
+error_estimate = false
+[camera]
+from = [0.0, 0.6, 3.0]
+at = [0.0, -0.5, 0.0]
+fov = 40.0
+[materials.white]
+type = "diffuse"
+albedo = 0.7
+[[lights]]
+type = "point"
+position = [1.5, 2.0, 2.0]
+intensity = 10.0
+[[meshes]]
+file = "{f}"
+material = "white"
+"#
+        )
+    };
+    let g = common::render_str(&scene(&files[0]), &Overrides::default()).1;
+    let q = common::render_str(&scene(&files[1]), &Overrides::default()).1;
+    let d = max_relative_difference(&q.image, &g.image);
+    eprintln!(
+        "rays: grid {}, quad {}; max relative difference {d:.2e}",
+        g.counters.rays, q.counters.rays
+    );
+    assert_eq!(g.counters.rays, q.counters.rays, "the grid was refined");
+    assert!(d <= 1e-5, "grid against quad: {d:.2e}");
+}

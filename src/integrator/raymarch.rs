@@ -49,7 +49,15 @@
 //! surfaces it crosses up to the first opaque one, that surface's flat
 //! normal, and which point and directional lights are blocked there: the
 //! things across which the radiance jumps; media are left out, since the
-//! integral along a ray is continuous in the ray). A cell whose probes
+//! integral along a ray is continuous in the ray), and where: probes that
+//! cross the same meshes agree only if each crossing lies on the other
+//! probe's hit plane to within the spacing of the two rays
+//! ([`CONTINUITY`]), so a depth jump inside one mesh (a step between
+//! parallel faces, one object in front of another in the same OBJ, smooth
+//! or flat) splits the cell as a jump between meshes does, while a flat or
+//! smooth tessellated surface is not refined at its interior triangle
+//! edges (hostile round 15 F01: the image depended on how the geometry was
+//! split into files, 7.3% low at a step in one mesh). A cell whose probes
 //! agree is valued by its centre ray; one whose probes disagree is split
 //! 2 x 2 and each quarter is valued the same way, down to
 //! `raymarch.edge_levels` splits (default 4: cells of `1 / (16 n)` pixel at
@@ -309,9 +317,9 @@ fn cell_mean(
     );
     let [c00, c10, c01, c11] = corners;
     let quarters = [
-        (0, 0, [c00, top, left, c]),
-        (1, 0, [top, c10, c, right]),
-        (0, 1, [left, c, c01, bottom]),
+        (0, 0, [c00, top.clone(), left.clone(), c.clone()]),
+        (1, 0, [top, c10, c.clone(), right.clone()]),
+        (0, 1, [left, c.clone(), c01, bottom.clone()]),
         (1, 1, [c, right, bottom, c11]),
     ];
     let mut sum = DVec3::ZERO;
@@ -326,20 +334,100 @@ fn cell_mean(
 /// triangles of a quad agree, the faces of a box do not).
 const SAME_PLANE: f32 = 1e-6;
 
+/// Largest distance of one probe's crossing from the other probe's hit
+/// plane, in units of the spacing of the two rays there, for the crossings
+/// to count as one continuous surface ([`Signature::agrees`]).
+///
+/// Convention: for crossings `a`, `b` of two probes (same index along rays
+/// that cross the same meshes), the heights of each hit over the other's
+/// plane are `h_a = n_a . (p_b - p_a)` and `h_b = n_b . (p_a - p_b)`
+/// (geometric normals, unit), and `l = max(dist(p_a, ray b), dist(p_b, ray
+/// a))` is the lateral spacing of the rays at the hits. At the opaque hit
+/// they are continuous if `max(|h_a|, |h_b|) <= CONTINUITY l +` the bound
+/// on the hit points' rounding (`|n| . (p_error_a + p_error_b)`). Both sides
+/// scale with the scene, so the test is scale-invariant (no absolute
+/// epsilon; the tests render a step at scales 1e-4 and 1e4).
+///
+/// Why 1: on a plane (any number of coplanar triangles, at any angle to the
+/// rays) the heights are rounding only. On a smooth surface of curvature
+/// radius `R` seen at angle `theta` from its normal, the hits are `s = l /
+/// cos(theta)` apart and `h ~ s^2 / 2R`, so `h / l ~ l / (2 R cos^2
+/// theta)`; on a smooth-shaded tessellation whose facets turn by `phi`, a
+/// kink between the probes gives `h <~ s phi`, `h / l <~ phi / cos(theta)`.
+/// Both are far below 1 over the interior (a sphere of 32 rings: `phi` =
+/// 0.1 rad), and reach 1 only in a thin band at the silhouette (`cos(theta)
+/// < phi`, or `cos^2(theta) < l / 2R`), next to an edge the probes split
+/// anyway; a grazing hit's plane predicts its neighbour poorly, which only
+/// refines more (the larger height counts). A jump of depth `d` between
+/// faces of one mesh gives a height of about `d cos(theta)` at the spacing
+/// `l`: it is seen once `d` exceeds about the spacing, and each level halves
+/// `l`. Not seen: a step shallower than the probe spacing (its radiance jump
+/// is of the order of that depth over the distances to the lights, or the
+/// medium's extinction times it).
+///
+/// Through null boundaries only the medium's segment matters, and its
+/// length is continuous across a crease (it only kinks there), where each
+/// hit lies on the same side of the other's plane (`h_a h_b >= 0`, convex or
+/// concave), however far from it; a jump (a step between parallel faces of
+/// one boundary) puts them on opposite sides. So there the crossings are
+/// continuous unless the heights have opposite signs and both exceed the
+/// bound: creases of a null box are not refined (fog-box's image and cost
+/// are unchanged).
+const CONTINUITY: f64 = 1.0;
+
+/// Where a probe crosses a surface: the hit point with its rounding bound
+/// and the geometric normal (the hit triangle's plane).
+#[derive(Clone, Copy, Debug)]
+struct HitPlane {
+    p: DVec3,
+    p_error: DVec3,
+    n: DVec3,
+    /// A null boundary (else the opaque hit).
+    null: bool,
+}
+
+impl HitPlane {
+    fn of(hit: &SurfaceHit, null: bool) -> HitPlane {
+        HitPlane {
+            p: hit.p.as_dvec3(),
+            p_error: hit.p_error.as_dvec3(),
+            n: hit.ng.as_dvec3(),
+            null,
+        }
+    }
+}
+
+/// Distance from `p` to the line through `o` along `d`.
+fn distance_to_line(p: DVec3, o: DVec3, d: DVec3) -> f64 {
+    let v = p - o;
+    let dd = d.length_squared();
+    if dd == 0.0 {
+        return v.length();
+    }
+    (v - d * (v.dot(d) / dd)).length()
+}
+
 /// What a camera ray sees, as far as it decides where the marched radiance
 /// may jump from one ray to the next: the surfaces it crosses (mesh and
-/// side, through null boundaries) up to the first opaque one or its escape;
-/// at that surface, which point and directional lights are blocked (their
-/// shadows are sharp), and the geometric normal where the mesh has no
-/// shading normals (a crease between flat faces). The media along the way
-/// are not part of it: the integral along a ray changes continuously as the
-/// ray moves, also across shadow volumes and density edges.
-#[derive(Clone, Copy, Debug)]
+/// side, through null boundaries) up to the first opaque one or its escape,
+/// and where it crosses them (their hit planes, so that a jump in depth
+/// within one mesh is seen, [`CONTINUITY`]); at that surface, which point and
+/// directional lights are blocked (their shadows are sharp), and the
+/// geometric normal where the mesh has no shading normals (a crease between
+/// flat faces). The media along the way are not part of it: the integral
+/// along a ray changes continuously as the ray moves, also across shadow
+/// volumes and density edges.
+#[derive(Clone, Debug)]
 struct Signature {
     /// A hash of the crossings and blocked lights.
     path: u64,
     /// The opaque hit's geometric normal, where it is flat-shaded.
     flat_normal: Option<Vec3>,
+    /// The camera ray's origin and direction.
+    origin: DVec3,
+    direction: DVec3,
+    /// The crossings in order, the opaque hit last (none for an escape).
+    planes: Vec<HitPlane>,
 }
 
 impl Signature {
@@ -350,6 +438,32 @@ impl Signature {
                 (Some(a), Some(b)) => a.dot(b) >= 1.0 - SAME_PLANE,
                 _ => false,
             }
+            && self.planes.len() == other.planes.len()
+            && self
+                .planes
+                .iter()
+                .zip(&other.planes)
+                .all(|(a, b)| self.continuous(a, other, b))
+    }
+
+    /// Whether crossing `a` of this probe and crossing `b` of probe `other`
+    /// lie on one continuous surface ([`CONTINUITY`]).
+    fn continuous(&self, a: &HitPlane, other: &Signature, b: &HitPlane) -> bool {
+        let chord = b.p - a.p;
+        // Heights of each hit over the other's plane.
+        let (over_a, over_b) = (a.n.dot(chord), -b.n.dot(chord));
+        let spacing = distance_to_line(a.p, other.origin, other.direction).max(distance_to_line(
+            b.p,
+            self.origin,
+            self.direction,
+        ));
+        let error = a.p_error + b.p_error;
+        let bound = CONTINUITY * spacing + a.n.abs().dot(error).max(b.n.abs().dot(error));
+        if a.null && b.null {
+            over_a * over_b >= 0.0 || over_a.abs().min(over_b.abs()) <= bound
+        } else {
+            over_a.abs().max(over_b.abs()) <= bound
+        }
     }
 }
 
@@ -361,6 +475,8 @@ fn mix(h: u64, v: u64) -> u64 {
 /// The [`Signature`] of a camera ray: the geometry of [`radiance_with`]'s
 /// walk (same crossings, same spawn points) without its marching.
 fn signature(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Signature {
+    let (origin, direction) = (ray.o.as_dvec3(), ray.d.as_dvec3());
+    let mut planes = Vec::new();
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut medium = scene.camera_medium;
     let mut mismatches = 0;
@@ -370,11 +486,16 @@ fn signature(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Signature 
             return Signature {
                 path: mix(h, u64::MAX),
                 flat_normal: None,
+                origin,
+                direction,
+                planes,
             };
         };
+        let null = scene.surfaces[hit.mesh as usize].material == Material::Null;
+        planes.push(HitPlane::of(&hit, null));
         let back = ray.d.dot(hit.ng) > 0.0;
         h = mix(h, ((hit.mesh as u64) << 1) | back as u64);
-        if scene.surfaces[hit.mesh as usize].material == Material::Null {
+        if null {
             medium = scene.medium_after(&hit, ray.d, medium, &mut mismatches);
             ray = Ray::new(scene.spawn(&hit, ray.d, medium).o, ray.d);
             continue;
@@ -407,11 +528,17 @@ fn signature(scene: &Scene, mut ray: Ray, counters: &mut Counters) -> Signature 
         return Signature {
             path: h,
             flat_normal: (hit.ns == hit.ng).then_some(hit.ng),
+            origin,
+            direction,
+            planes,
         };
     }
     Signature {
         path: mix(h, u64::MAX - 1),
         flat_normal: None,
+        origin,
+        direction,
+        planes,
     }
 }
 
