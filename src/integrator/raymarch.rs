@@ -70,7 +70,15 @@
 //! the error, erratically with the edge's position against the leaves): the
 //! error estimate's coarse companion uses one level less, so the estimate
 //! includes the pixel-integration error at edges
-//! ([`super::raymarch_error`]). Not detected: a feature that falls between
+//! ([`super::raymarch_error`]). Except along an edge parallel to the leaf
+//! grid: there every leaf it crosses is valued by its centre, so each rule
+//! puts the edge at the nearest boundary of its leaves, and where that is a
+//! boundary of the coarse leaves too (the edge within a quarter coarse leaf
+//! of one: half the positions) both rules read the same and the estimate is
+//! 0 however large the error (up to half a leaf: the lamp's edge in
+//! `cornell` at 24 x 24 covers 0.2376 of its pixels, at 3.80 of the 16
+//! leaves of 3 levels and 7.60 of the 32 of 4, both read 0.25, 5.2% high;
+//! hostile round 15 F04; inherent to point-sampling leaves). Not detected: a feature that falls between
 //! the probes of a cell (thinner than `1 / n` pixel at the base level), and
 //! the smooth part's second-order error; neither is in the estimate. A cell
 //! costs five probes (closest-hit walks, plus a shadow ray per point or
