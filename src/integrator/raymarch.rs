@@ -68,7 +68,8 @@
 //! depends only on the pixel and cell, not on threads or passes. At an edge
 //! the rule stays first order in the leaf size (each level roughly halves
 //! the error, erratically with the edge's position against the leaves): the
-//! error estimate's coarse companion uses one level less, so the estimate
+//! error estimate's coarse companion has leaves twice as large (half the
+//! grid, or one level less for a grid of one cell), so the estimate
 //! includes the pixel-integration error at edges
 //! ([`super::raymarch_error`]). Except along an edge parallel to the leaf
 //! grid: there every leaf it crosses is valued by its centre, so each rule

@@ -15,9 +15,12 @@
 //! companion* of the whole image is rendered with every quadrature coarser at
 //! once: twice the step, a quarter of the environment directions, half the
 //! area-light points per edge (a quarter of the points), half the sub-pixel
-//! grid per axis and one level of edge refinement less (leaves twice as
-//! large, four times with the halved grid: the edge error, first order in
-//! the leaf size, grows as much); see [`coarse_settings`]. Before hostile
+//! grid per axis with the same levels of edge refinement (or, for a grid of
+//! one cell, one level less): leaves twice as large at edges, whose error,
+//! first order in the leaf size, about doubles; see [`coarse_settings`].
+//! (A first version halved the grid and took a level less as well: leaves
+//! four times as large, and fog-box's estimate at 32 x 32 was 6 times its
+//! measured error.) Before hostile
 //! round 15 the companion kept the sub-pixel grid, so the grid's error near
 //! a point light's `1 / r^2` peak in fog was invisible to it (point-fog:
 //! -13.6% at a pixel whose estimate said 1.9%).
@@ -226,8 +229,10 @@ impl Blind {
 
 /// The coarse companion's settings: twice the step, a quarter of the
 /// environment directions, half the area-light points per edge and half
-/// the sub-pixel grid per axis (each at least 1), one level of edge
-/// refinement less (none below 0), everything else as in `fine`.
+/// the sub-pixel grid per axis (each at least 1), the same levels of edge
+/// refinement, or one less (none below 0) for a grid of one cell, so that
+/// the leaves at edges are twice as large either way; everything else as in
+/// `fine`.
 pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     RayMarchSettings {
         step: 2.0 * fine.step,
@@ -235,7 +240,13 @@ pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
         environment_directions: (fine.environment_directions / 4).max(1),
         light_points: (fine.light_points / 2).max(1),
         subpixels: (fine.subpixels / 2).max(1),
-        edge_levels: fine.edge_levels.saturating_sub(1),
+        // The leaves at edges double in size once: through the halved grid,
+        // or, where the grid is one cell already, with one level less.
+        edge_levels: if fine.subpixels >= 2 {
+            fine.edge_levels
+        } else {
+            fine.edge_levels.saturating_sub(1)
+        },
         error_estimate: false,
         ..*fine
     }
