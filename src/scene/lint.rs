@@ -180,18 +180,48 @@ fn camera_sees_nothing(scene: &Scene) -> Option<KeyError> {
             }
         }
     }
+    // The grid missed: before warning, every pixel centre of an image of up
+    // to [`PIXEL_PROBE_LIMIT`] pixels (hostile round 15: a small sphere
+    // between the grid's rays drew the warning; only scenes the grid finds
+    // nothing in pay for this, about a second per 4M pixels).
+    let every_pixel = (w as u64) * (h as u64) <= PIXEL_PROBE_LIMIT;
+    if every_pixel {
+        let sees = (0..h).any(|y| {
+            (0..w).any(|x| {
+                let film = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                scene
+                    .geometry
+                    .intersect(&cam.ray(film), 0.0, f32::INFINITY)
+                    .is_some()
+            })
+        });
+        if sees {
+            return None;
+        }
+    }
     let spacing = |n: u32, size: u32| size.div_ceil(n);
+    let probe = if every_pixel {
+        format!("none of the rays through the {w} x {h} pixel centres")
+    } else {
+        format!(
+            "none of {nx} x {ny} rays across the image (one per {} x {} pixels)",
+            spacing(nx, w),
+            spacing(ny, h)
+        )
+    };
     Some(KeyError::new(
         "camera",
         "",
         format!(
-            "sees nothing: none of {nx} x {ny} rays across the image (one per {} x {} pixels) \
-             meets a surface, and there is no environment light or medium around the camera",
-            spacing(nx, w),
-            spacing(ny, h)
+            "sees nothing: {probe} meets a surface, and there is no environment light or medium \
+             around the camera"
         ),
     ))
 }
+
+/// Images of at most this many pixels are probed at every pixel centre
+/// before [`camera_sees_nothing`] warns.
+const PIXEL_PROBE_LIMIT: u64 = 1 << 22;
 
 /// Media whose mean free path is shorter than this many times the distance a
 /// ray origin is moved off a surface get a warning
@@ -346,12 +376,50 @@ intensity = 1.0
         };
         let sees_nothing = |text: &str| warnings(text).iter().any(|w| w.contains("sees nothing"));
         assert!(!sees_nothing(&scene(4096, 1, 0.0)));
-        // Far out of view: warned, with the probe's spacing.
+        // Far out of view: warned, naming the probe.
         let far = warnings(&scene(4096, 1, 1e3));
         assert!(
-            far.iter()
-                .any(|w| w.contains("sees nothing") && w.contains("4096 x 1 rays")),
+            far.iter().any(|w| w.contains("sees nothing")
+                && w.contains("the rays through the 4096 x 1 pixel centres")),
             "{far:?}"
+        );
+    }
+
+    #[test]
+    fn a_small_object_between_the_probe_grid_rays_is_seen() {
+        // A 512 x 512 image (the grid: one ray per 8 x 8 pixels) whose only
+        // surface is a box about 2 pixels wide off the grid's rays (hostile
+        // round 15: a small visible sphere drew the warning).
+        let text = r#"
+[render]
+width = 512
+height = 512
+spp = 1
+[camera]
+from = [0.0, 0.0, 5.0]
+at = [0.0, 0.0, 0.0]
+fov = 30.0
+[materials.m]
+type = "diffuse"
+albedo = 0.5
+[[meshes]]
+shape = { type = "box", min = [0.0095, 0.0095, -0.005], max = [0.0195, 0.0195, 0.005] }
+material = "m"
+[[lights]]
+type = "point"
+position = [0.0, 0.0, 3.0]
+intensity = 1.0
+"#;
+        let w = warnings(text);
+        assert!(!w.iter().any(|w| w.contains("sees nothing")), "{w:?}");
+        let gone = text
+            .replace("0.0095, 0.0095", "50.0, 50.0")
+            .replace("0.0195, 0.0195", "50.01, 50.01");
+        let w = warnings(&gone);
+        assert!(
+            w.iter()
+                .any(|w| w.contains("sees nothing") && w.contains("512 x 512 pixel centres")),
+            "{w:?}"
         );
     }
 }
