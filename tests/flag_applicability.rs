@@ -9,6 +9,17 @@ mod common;
 
 use common::{run_err, run_ok, tmp_dir, with};
 
+/// A tiny render to `x.exr`; the scene and the flags under test follow.
+const BASE: [&str; 7] = [
+    "render",
+    "--resolution",
+    "8,8",
+    "--spp",
+    "2",
+    "--out",
+    "x.exr",
+];
+
 fn scene(name: &str) -> String {
     common::scenes_dir().join(name).display().to_string()
 }
@@ -18,15 +29,7 @@ fn flags_the_render_never_reads_are_refused_and_write_nothing() {
     let d = tmp_dir("flags_refused");
     let fog = scene("fog-box.toml");
     let smoke = scene("smoke.toml");
-    let base = [
-        "render",
-        "--resolution",
-        "8,8",
-        "--spp",
-        "2",
-        "--out",
-        "x.exr",
-    ];
+    let base = BASE;
     let cases: [(&str, &[&str], &[&str]); 11] = [
         (&fog, &["--step", "0.1"], &["--step 0.1", "volpath"]),
         (&fog, &["--rule", "left"], &["--rule left", "raymarch"]),
@@ -118,15 +121,7 @@ fn flags_the_scene_gives_nothing_to_act_on_are_warned_about() {
     let d = tmp_dir("flags_moot");
     let fog = scene("fog-box.toml");
     let cornell = scene("cornell.toml");
-    let base = [
-        "render",
-        "--resolution",
-        "8,8",
-        "--spp",
-        "2",
-        "--out",
-        "x.exr",
-    ];
+    let base = BASE;
     let cases: [(&str, &[&str], &str); 4] = [
         (
             &fog,
