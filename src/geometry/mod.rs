@@ -205,8 +205,10 @@ impl Geometry {
             }
         }
         mesh_start.push(tris.len() as u32);
-        let accel = Accel::new(&tris);
-        let creases = Creases::new(&tris);
+        // Independent of each other: built side by side (for a 1M-triangle
+        // OBJ the crease table's 0.3-0.5 s hide behind the tree's build;
+        // the two peaks of scratch memory then overlap, +25% of peak RSS).
+        let (accel, creases) = rayon::join(|| Accel::new(&tris), || Creases::new(&tris));
         Ok(Self {
             tris,
             ng,
