@@ -432,6 +432,61 @@ fn a_reference_file_of_the_wrong_size_names_reference_file() {
     );
 }
 
+/// A Monte Carlo reference file rendered with a budget render's seed over
+/// sample indices that render takes is refused: the budget render repeats
+/// its random numbers (hostile round 16 F02: the same estimator read MSE 0,
+/// efficiency inf; before the fix this study ran). Seed 3 is point 1 (16
+/// spp), repeat 0 of the tiny study's budget (seed 1 + point x 2 + repeat):
+/// a reference over samples 0..1024 shares 0..16 with it; one over
+/// 16..1040 shares nothing and is accepted.
+#[test]
+fn a_reference_file_with_a_budget_renders_seed_is_refused() {
+    let text = STUDY
+        .replace(
+            "type = \"raymarch\"\nstep = 0.005",
+            "type = \"exr\"\nfile = \"ref.exr\"",
+        )
+        .replace("spp = [4, 16, 64]", "spp = [4, 16]");
+    let f = setup("seedref", &text);
+    let write_ref = |range: &str| {
+        let mut img = voltrace::film::Image::new(16, 16);
+        img.mean.fill([0.1; 3]);
+        img.samples.fill(1024);
+        voltrace::output::write_exr(
+            &f.parent().unwrap().join("ref.exr"),
+            &img,
+            &voltrace::output::RenderMetadata {
+                seed: 3,
+                spp: 1024,
+                extra: vec![("sample_range".into(), range.into())],
+                ..voltrace::output::RenderMetadata::default()
+            },
+        )
+        .unwrap();
+    };
+    let options = RunOptions {
+        out: Some(f.parent().unwrap().join("out")),
+        threads: Some(1),
+        quiet: true,
+        ..RunOptions::default()
+    };
+    write_ref("0..1024");
+    let Err(e) = run(&f, &options) else {
+        panic!("a reference sharing a budget render's random numbers must be refused");
+    };
+    let e = e.to_string();
+    assert!(
+        e.contains("reference.file")
+            && e.contains("seed 3")
+            && e.contains("point 1, repeat 0")
+            && e.contains("--seed"),
+        "{e}"
+    );
+    write_ref("16..1040");
+    let r = run(&f, &options).unwrap_or_else(|e| panic!("disjoint samples: {e}"));
+    assert_eq!(r.measured, 2 * 2 * 2);
+}
+
 /// A study's fingerprints cover the files its scene reads (hostile round 5:
 /// they hashed the scene's TOML text alone, so after an edited mesh a rerun
 /// kept the old reference and every row: "0 renders measured").

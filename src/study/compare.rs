@@ -256,7 +256,11 @@ pub fn write_error_image(path: &Path, test: &Image, reference: &Image, eps: f64)
 /// bias^2 estimate must not subtract it; it is zeroed, with a note (hostile
 /// round 6: z = -3.7, "not independent", for two independent images that
 /// differ; +3.5 without the layer).
-fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<(Image, bool)> {
+fn read_for_metrics(
+    path: &Path,
+    what: &str,
+    notes: &mut Vec<String>,
+) -> Result<(Image, bool, Option<RandomStream>)> {
     let (mut img, attrs) = output::read_exr(path)?;
     check_measurable(&img, &attrs).map_err(|message| Error::File {
         file: path.to_path_buf(),
@@ -270,7 +274,41 @@ fn read_for_metrics(path: &Path, what: &str, notes: &mut Vec<String>) -> Result<
              spread of its sub-pixel values, is not noise and is left out"
         ));
     }
-    Ok((img, exact))
+    let stream = (!exact).then(|| random_stream(&attrs)).flatten();
+    Ok((img, exact, stream))
+}
+
+/// The random numbers a Monte Carlo render drew: its master seed and the
+/// sample indices it took (`voltrace.seed`, `voltrace.sample_range`). Sample
+/// `i` of a pixel draws the same numbers in every render of that seed, so
+/// two renders of one seed over overlapping indices are not independent.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RandomStream {
+    /// The master seed.
+    pub seed: u64,
+    /// Sample indices `start..end` (`0..u64::MAX` when the header has no range).
+    pub samples: std::ops::Range<u64>,
+}
+
+impl RandomStream {
+    /// Whether both draw some of the same random numbers.
+    pub fn overlaps(&self, other: &RandomStream) -> bool {
+        self.seed == other.seed
+            && self.samples.start < other.samples.end
+            && other.samples.start < self.samples.end
+    }
+}
+
+/// The [`RandomStream`] of a voltrace EXR's header attributes, if it names a
+/// seed.
+pub fn random_stream(attrs: &[(String, String)]) -> Option<RandomStream> {
+    let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.as_str());
+    let seed = get(output::attributes::SEED)?.parse::<u64>().ok()?;
+    let samples = get(output::attributes::SAMPLE_RANGE)
+        .and_then(|r| r.split_once(".."))
+        .and_then(|(a, b)| Some(a.parse::<u64>().ok()?..b.parse::<u64>().ok()?))
+        .unwrap_or(0..u64::MAX);
+    Some(RandomStream { seed, samples })
 }
 
 /// Why `img` (read from an EXR with header attributes `attrs`) cannot be
@@ -343,8 +381,21 @@ pub fn check_measurable(
 /// writes the error image if asked.
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     let mut notes = Vec::new();
-    let (t, t_exact) = read_for_metrics(test, "test", &mut notes)?;
-    let (r, _) = read_for_metrics(reference, "reference", &mut notes)?;
+    let (t, t_exact, t_stream) = read_for_metrics(test, "test", &mut notes)?;
+    let (r, _, r_stream) = read_for_metrics(reference, "reference", &mut notes)?;
+    // Hostile round 16 F02: two renders of one seed over overlapping sample
+    // indices share random numbers (the same estimator reads MSE 0).
+    if let (Some(a), Some(b)) = (&t_stream, &r_stream)
+        && a.overlaps(b)
+    {
+        notes.push(format!(
+            "note: both images were rendered with seed {} over overlapping sample indices \
+             ({}..{} and {}..{}): they share random numbers, so their difference understates \
+             the error, and the bias^2 and z figures, which assume independent images, do not \
+             apply; render one of them with another seed",
+            a.seed, a.samples.start, a.samples.end, b.samples.start, b.samples.end
+        ));
+    }
     let m = metrics::metrics(&t, &r, COMPARE_EPSILON, t_exact).map_err(|message| Error::File {
         file: test.to_path_buf(),
         message: format!("{message} ({})", reference.display()),
@@ -428,7 +479,7 @@ mod tests {
             let p = dir.join(format!("cmp-{integrator}.exr"));
             output::write_exr(&p, &img, &meta).unwrap();
             let mut notes = Vec::new();
-            let (read, _) = read_for_metrics(&p, "reference", &mut notes).unwrap();
+            let (read, _, _) = read_for_metrics(&p, "reference", &mut notes).unwrap();
             assert_eq!(read.variance[1][0] > 0.0, kept, "{integrator}");
             assert_eq!(notes.is_empty(), kept, "{notes:?}");
         }

@@ -20,7 +20,8 @@
 //!   many of them run at once).
 //! - `voltrace study S.toml --reference` renders it in one piece.
 
-use super::desc::ReferenceDesc;
+use super::compare::RandomStream;
+use super::desc::{BudgetKind, ReferenceDesc};
 use super::measure::{Bar, pixels_samples, render_measured};
 use super::plan::{Study, estimator_text, folder, io, reference_share};
 use crate::error::{Error, Result};
@@ -102,6 +103,8 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
     // A ray-marched file is deterministic too (see `without_spread`).
     if output::is_ray_marched(&attrs) {
         image.variance.fill([0.0; 3]);
+    } else if let Some(stream) = super::compare::random_stream(&attrs) {
+        refuse_shared_stream(study, file, &stream)?;
     }
     // The renders' size: the study's resolution, else the scene's.
     let size = match study.desc.render.resolution {
@@ -127,6 +130,45 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
         description: describe(study, 0),
         render_time_s: 0.0,
     }))
+}
+
+/// Refuses a Monte Carlo reference file rendered with the seed of a budget
+/// render over sample indices that render also takes (budget renders take
+/// `0..spp`; a time budget any number): the budget render repeats the
+/// reference's random numbers and is measured against itself (hostile round
+/// 16 F02: the same estimator read MSE 0, efficiency inf, bias z -11.3; a
+/// rendered reference's seed was refused already, `reference.seed`).
+fn refuse_shared_stream(study: &Study, file: &str, stream: &RandomStream) -> Result<()> {
+    let budget = &study.desc.budget;
+    let (kind, ladder) = budget.ladder();
+    for (point, &value) in ladder.iter().enumerate() {
+        let end = match kind {
+            BudgetKind::Spp => value as u64,
+            BudgetKind::Time => u64::MAX,
+        };
+        for repeat in 0..budget.repeats {
+            let seed = budget.seed_of(point, repeat);
+            if stream.overlaps(&RandomStream {
+                seed,
+                samples: 0..end,
+            }) {
+                return Err(Error::File {
+                    file: study.file.clone(),
+                    message: format!(
+                        "reference.file = \"{file}\": rendered with seed {seed} (its \
+                         voltrace.seed) over sample indices {}..{}, which the budget render of \
+                         point {point}, repeat {repeat} also takes (budget.seed {}: seed = \
+                         budget.seed + point x repeats + repeat): it repeats the reference's \
+                         random numbers and would be measured against itself. Render the \
+                         reference with another seed (`voltrace render --seed N`) or move \
+                         budget.seed",
+                        stream.samples.start, stream.samples.end, budget.seed
+                    ),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// `cache/reference.exr`, if it holds this study's reference.
