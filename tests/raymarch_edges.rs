@@ -23,7 +23,12 @@ const RECT: [f64; 4] = [-0.53, 0.44, -0.37, 0.59];
 
 /// The scene with `[render]` keys `render` and `[raymarch]` keys `raymarch`.
 fn scene(render: &str, raymarch: &str) -> String {
-    let [x0, x1, y0, y1] = RECT;
+    scene_with(render, raymarch, RECT)
+}
+
+/// [`scene`] with the box's projected rectangle `rect` (as [`RECT`]).
+fn scene_with(render: &str, raymarch: &str, rect: [f64; 4]) -> String {
+    let [x0, x1, y0, y1] = rect;
     format!(
         r#"
 [render]
@@ -63,10 +68,15 @@ irradiance = 3.0
 /// The fraction of pixel `(i, j)` (film coordinates, `y` down) inside the
 /// box's projected rectangle.
 fn coverage(i: u32, j: u32) -> f64 {
+    coverage_of(RECT, i, j)
+}
+
+/// [`coverage`] of the rectangle `rect`.
+fn coverage_of(rect: [f64; 4], i: u32, j: u32) -> f64 {
     let p = VIEW / N as f64;
     let (px0, px1) = (-1.0 + i as f64 * p, -1.0 + (i + 1) as f64 * p);
     let (py1, py0) = (1.0 - j as f64 * p, 1.0 - (j + 1) as f64 * p);
-    let [x0, x1, y0, y1] = RECT;
+    let [x0, x1, y0, y1] = rect;
     let ox = (px1.min(x1) - px0.max(x0)).max(0.0);
     let oy = (py1.min(y1) - py0.max(y0)).max(0.0);
     ox * oy / (p * p)
@@ -221,6 +231,70 @@ fn the_estimate_covers_the_pixel_integration_error_at_silhouettes() {
     assert!(
         measured <= est,
         "measured {measured:.3e} > estimated {est:.3e}"
+    );
+}
+
+/// Hostile round 15 F04: along an edge parallel to the leaf grid every leaf
+/// the edge crosses is valued at one point, so a rule puts the edge at the
+/// nearest boundary of its leaves; where that is a boundary of the coarse
+/// companion's leaves too, both read the same and the estimate was 0
+/// however large the error. Here every silhouette edge lies `p / 100` inside
+/// a boundary of the companion's leaves (`p / 16`: one sub-pixel, 4 levels;
+/// the image's are `p / 32`: 2 x 2 sub-pixels, 4 levels; `p` the pixel), so
+/// both rules round it away: each edge pixel is off by 1% of the contrast
+/// across the edge. The companion now values such leaves at hashed points
+/// (`offset_edge_leaves`), whose expected reading is the leaf's coverage, so
+/// the estimate summed over the edge pixels is in expectation at least the
+/// error there (`E |f - c| >= |f - E c|`, `E c` the leaf's coverage), with
+/// equality in this worst case: each edge leaf of the companion reads the
+/// far side with probability `q = d / (p / 16) = 0.16`, and over the `M ~
+/// 900` such leaves along the edges the sum's relative spread is `sqrt((1 -
+/// q) / (q M)) ~ 0.076`, so the estimate must reach `1 - 4 x 0.076 ~ 0.7`
+/// of the measured error. The reference (16 x 16 sub-pixels, 6 levels:
+/// leaves of `p / 1024`) rounds the edges by at most 0.02% of the contrast.
+/// Before the fix: measured 2.149e-1, estimated 2.3e-3.
+#[test]
+fn the_estimate_sees_edges_on_the_companions_leaf_boundaries() {
+    let p = VIEW / N as f64;
+    let d = p / 100.0;
+    let leaf = p / 16.0;
+    let rect = [
+        -1.0 + 8.0 * p + 5.0 * leaf + d,
+        -1.0 + 22.0 * p + 11.0 * leaf - d,
+        -1.0 + 9.0 * p + 3.0 * leaf + d,
+        -1.0 + 24.0 * p + 13.0 * leaf - d,
+    ];
+    let edge = |i: u32, j: u32| {
+        let c = coverage_of(rect, i, j);
+        c > 0.0 && c < 1.0
+    };
+    let keys = "step = 0.02";
+    let text = scene_with("integrator = \"raymarch\"", keys, rect);
+    let rm = common::render_str(&text, &Overrides::default()).1.image;
+    let reference = common::render_str(
+        &scene_with(
+            "integrator = \"raymarch\"",
+            "step = 0.02\nsubpixels = 16\nedge_levels = 6\nerror_estimate = false",
+            rect,
+        ),
+        &Overrides::default(),
+    )
+    .1
+    .image;
+    let mut measured = 0.0;
+    for j in 0..N {
+        for i in 0..N {
+            let k = (j * N + i) as usize;
+            if edge(i, j) {
+                measured += (rm.mean[k][0] as f64 - reference.mean[k][0] as f64).abs();
+            }
+        }
+    }
+    let est = estimated(&text, &rm, edge);
+    eprintln!("edges on leaf boundaries: measured {measured:.3e}, estimated {est:.3e}");
+    assert!(
+        est >= 0.7 * measured,
+        "estimated {est:.3e} < 0.7 x measured {measured:.3e}"
     );
 }
 

@@ -124,6 +124,11 @@ pub struct RayMarchSettings {
     /// Estimate the quadrature error with a coarse companion render
     /// ([`raymarch_error`]).
     pub error_estimate: bool,
+    /// Value each leaf of the edge refinement whose corner probes disagree
+    /// at a point hashed from its position instead of its centre (the
+    /// error estimate's companion only, [`raymarch_error::coarse_settings`];
+    /// [`raymarch`], "Pixels"). `false` for every render a user asks for.
+    pub offset_edge_leaves: bool,
     /// The box around all triangles, point lights and bounded media, which
     /// bounds the march in an unbounded medium; filled in at load by
     /// [`raymarch::resolve`] (`None` for an empty scene).

@@ -71,16 +71,20 @@
 //! error estimate's coarse companion has leaves twice as large (half the
 //! grid, or one level less for a grid of one cell), so the estimate
 //! includes the pixel-integration error at edges
-//! ([`super::raymarch_error`]). Except along an edge parallel to the leaf
-//! grid: there every leaf it crosses is valued by its centre, so each rule
-//! puts the edge at the nearest boundary of its leaves, and where that is a
-//! boundary of the coarse leaves too (the edge within a quarter coarse leaf
-//! of one: half the positions) both rules read the same and the estimate is
-//! 0 however large the error (up to half a leaf: the lamp's edge in
-//! `cornell` at 24 x 24 covers 0.2376 of its pixels, at 3.80 of the 16
-//! leaves of 3 levels and 7.60 of the 32 of 4, both read 0.25, 5.2% high;
-//! hostile round 15 F04; inherent to point-sampling leaves). Not detected: a feature that falls between
-//! the probes of a cell (thinner than `1 / n` pixel at the base level), and
+//! ([`super::raymarch_error`]). Along an edge parallel to the leaf grid
+//! every leaf it crosses is valued by its centre, so the image puts the edge
+//! at the nearest boundary of its leaves (an error of up to half a leaf:
+//! the lamp's edge in `cornell` at 24 x 24 covers 0.2376 of its pixels and
+//! reads 0.25, 5.2% high); the companion's leaves, twice as large, would put
+//! it at the same boundary for half the edge positions, and the estimate
+//! was 0 there however large the error (hostile round 15 F04). So the
+//! companion values each leaf whose corner probes disagree at a point
+//! hashed from the leaf's position ([`RayMarchSettings::offset_edge_leaves`]):
+//! its expected reading is the leaf's coverage, and the estimate summed
+//! along an edge is at least the image's error there in expectation, equal
+//! to it in that worst case (tests/raymarch_edges.rs: 0.96 of it, where it
+//! was 0.011). The image keeps the centres. Not detected: a feature that
+//! falls between the probes of a cell (thinner than `1 / n` pixel at the base level), and
 //! the smooth part's second-order error; neither is in the estimate. A cell
 //! costs five probes (closest-hit walks, plus a shadow ray per point or
 //! directional light) besides its march, and an edge cell four more per
@@ -170,6 +174,7 @@ use crate::material::Material;
 use crate::math::{DVec3, Ray, Rgb, Vec2, Vec3, max_component};
 use crate::medium::Medium;
 use crate::phase::PhaseFunction;
+use crate::sampling::rng::mix64;
 use crate::scene::Scene;
 use std::f32::consts::PI;
 
@@ -286,6 +291,20 @@ impl Cell {
         scene.camera.ray(film)
     }
 
+    /// A point of the cell, `(u, v)` in `(0, 1)^2`, fixed by the cell's
+    /// position and size alone (so by no thread, pass or part), spread over
+    /// the cell from one cell to the next: where the error estimate's
+    /// companion values its edge leaves (module docs, "Pixels").
+    fn hashed_point(&self) -> (f64, f64) {
+        let h = mix64(
+            self.x0.to_bits()
+                ^ self.y0.to_bits().rotate_left(21)
+                ^ self.size.to_bits().rotate_left(42),
+        );
+        let unit = |b: u64| ((b >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
+        (unit(h), unit(mix64(h)))
+    }
+
     /// Quarter `(a, b)` (each 0 or 1).
     fn quarter(&self, a: u32, b: u32) -> Cell {
         let half = 0.5 * self.size;
@@ -311,7 +330,13 @@ fn cell_mean(
 ) -> DVec3 {
     let centre_ray = cell.ray(scene, 0.5, 0.5);
     if levels == 0 {
-        return radiance_with(scene, rm, centre_ray, counters).as_dvec3();
+        let ray = if rm.offset_edge_leaves && !corners.iter().all(|k| k.agrees(&corners[0])) {
+            let (u, v) = cell.hashed_point();
+            cell.ray(scene, u, v)
+        } else {
+            centre_ray
+        };
+        return radiance_with(scene, rm, ray, counters).as_dvec3();
     }
     let c = signature(scene, centre_ray, counters);
     if corners.iter().all(|k| k.agrees(&c)) {

@@ -18,6 +18,11 @@
 //! grid per axis with the same levels of edge refinement (or, for a grid of
 //! one cell, one level less): leaves twice as large at edges, whose error,
 //! first order in the leaf size, about doubles; see [`coarse_settings`].
+//! Its leaves whose corner probes disagree (an edge crosses them) are valued
+//! at a hashed point rather than the centre, so that an edge parallel to
+//! the leaf grid is not put at the same leaf boundary by both renders
+//! (hostile round 15 F04: estimate 0 for a 5.2% error; module docs of
+//! [`super::raymarch`], "Pixels").
 //! (A first version halved the grid and took a level less as well: leaves
 //! four times as large, and fog-box's estimate at 32 x 32 was 6 times its
 //! measured error.) Before hostile
@@ -52,7 +57,10 @@
 //! `e_f ~ |f - c| / 3`; the spherical Fibonacci set with visibility edges in
 //! the environment (~ N^-0.75) `|f - c| / 1.8`; only a first-order term (the
 //! `left` rule, or jumps of the integrand along the ray, see docs/SCENES.md)
-//! makes it tight. It can underestimate where component errors of opposite
+//! makes it tight; an edge parallel to the leaf grid at a boundary of the
+//! companion's leaves makes it tight in expectation only (over the hashed
+//! leaf points, summed along the edge: 0.96 of the error in
+//! tests/raymarch_edges.rs). It can underestimate where component errors of opposite
 //! signs cancel in the coarse image, which is why the aggregate numbers, not
 //! single pixels, are the ones to trust; tests/raymarch_ground_truth.rs checks
 //! `measured <= estimate` against much finer renders.
@@ -248,6 +256,7 @@ pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
             fine.edge_levels.saturating_sub(1)
         },
         error_estimate: false,
+        offset_edge_leaves: true,
         ..*fine
     }
 }
