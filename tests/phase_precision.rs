@@ -775,7 +775,7 @@ fn between_forms_one_minus_mu_where_the_dot_product_cannot() {
         from_dot.one_minus_mu
     );
     // and the HG value there at g = 0.9999 follows.
-    let p = PhaseFunction::henyey_greenstein(0.9999).unwrap();
+    let p = PhaseFunction::henyey_greenstein(0.9999f32).unwrap();
     let (p_ref, cond) = Model::Hg(0.9999f32 as f64).pdf_and_cond(want, 2.0 - want);
     assert!(rel(p.eval(a, b), p_ref) <= value_bound(cond, between_bound(a, b, want)));
     assert!(rel(p.eval_mu(a.dot(b)), p_ref) > 0.1);

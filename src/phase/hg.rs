@@ -51,19 +51,29 @@
 //! as given. Near `|g| = 1` the pdf spans `((1 + g) / (1 - g))^3` (8e9 at
 //! g = 0.999) but stays finite.
 
-use super::{Cosine, CosineSample, INV_4PI, ParamError, check_open_unit};
+use super::{Cosine, CosineSample, INV_4PI, ParamError, check_open_unit_f64};
 
 /// Henyey-Greenstein phase function with mean cosine `g` in (-1, 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HenyeyGreenstein {
     g: f32,
+    /// `1 - g`, rounded once from the value as given ([`super::OpenUnit`]).
+    a: f32,
+    /// `1 + g`, likewise.
+    b: f32,
 }
 
 impl HenyeyGreenstein {
     /// A Henyey-Greenstein lobe with mean cosine `g`. Errors (never panics, never
     /// clamps) unless `g` is finite with `|g| < 1`.
-    pub fn new(g: f32) -> Result<Self, ParamError> {
-        check_open_unit("g", g).map(|g| Self { g })
+    /// `g` is taken in f64 (an f32 converts exactly): `1 - g` and `1 + g` are
+    /// kept to f32's relative precision however close `g` is to +-1.
+    pub fn new(g: impl Into<f64>) -> Result<Self, ParamError> {
+        check_open_unit_f64("g", g.into()).map(|u| Self {
+            g: u.x,
+            a: u.one_minus,
+            b: u.one_plus,
+        })
     }
 
     /// The anisotropy `g` (the mean cosine).
@@ -77,11 +87,11 @@ impl HenyeyGreenstein {
     /// terms, exact near the peak).
     #[inline]
     fn t2(&self, c: &Cosine) -> f32 {
-        let g = self.g;
+        let (g, a, b) = (self.g, self.a, self.b);
         if g >= 0.0 {
-            (1.0 - g) * (1.0 - g) + 2.0 * g * c.one_minus_mu
+            a * a + 2.0 * g * c.one_minus_mu
         } else {
-            (1.0 + g) * (1.0 + g) - 2.0 * g * c.one_plus_mu
+            b * b - 2.0 * g * c.one_plus_mu
         }
     }
 
@@ -95,9 +105,8 @@ impl HenyeyGreenstein {
     /// (g >= 0) or `1 + mu` (g < 0).
     #[inline]
     pub fn eval_cosine(&self, c: &Cosine) -> f32 {
-        let g = self.g;
         let t2 = self.t2(c);
-        INV_4PI * (1.0 - g) * (1.0 + g) / (t2 * t2.sqrt())
+        INV_4PI * self.a * self.b / (t2 * t2.sqrt())
     }
 
     /// Exact inverse-CDF sample of the cosine from `u` in [0, 1), in the
@@ -111,8 +120,7 @@ impl HenyeyGreenstein {
     /// relative to itself near u = 1, e.g. a mixture's rescaled number).
     #[inline]
     pub fn sample_cosine_split(&self, u: f32, one_minus_u: f32) -> CosineSample {
-        let g = self.g;
-        let (a, b) = (1.0 - g, 1.0 + g);
+        let (g, a, b) = (self.g, self.a, self.b);
         let d = if g >= 0.0 {
             a + 2.0 * g * u
         } else {
@@ -128,10 +136,9 @@ impl HenyeyGreenstein {
     /// CDF of `mu`: the inverse of [`Self::sample_cosine`].
     #[inline]
     pub fn cdf(&self, mu: f32) -> f32 {
-        let g = self.g;
         let c = Cosine::from_mu(mu);
         let t = self.t2(&c).sqrt();
-        ((1.0 - g) * c.one_plus_mu / (t * (1.0 + g + t))).clamp(0.0, 1.0)
+        (self.a * c.one_plus_mu / (t * (self.b + t))).clamp(0.0, 1.0)
     }
 
     /// Mean cosine: exactly `g`.

@@ -211,10 +211,38 @@ impl std::fmt::Display for ParamError {
 
 impl std::error::Error for ParamError {}
 
-/// Checks that an anisotropy parameter lies in the open interval (-1, 1).
-pub(crate) fn check_open_unit(name: &'static str, value: f32) -> Result<f32, ParamError> {
+/// An anisotropy parameter `x` in (-1, 1) as the lobes keep it: `x` in f32
+/// and `1 - x`, `1 + x` each rounded to f32 from the f64 value, so that both
+/// are exact to f32's relative precision however close `x` is to +-1 (hostile
+/// round 17 F01: `g = 0.9999999` was rounded to the f32 0.99999988, whose `1 -
+/// g` is 19% larger, and the image read 19% high; `0.99999999` rounds to 1 in
+/// f32 and was refused as outside (-1, 1)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct OpenUnit {
+    /// The value, rounded to f32 (may be +-1 for values within 3e-8 of it).
+    pub x: f32,
+    /// `1 - x`, rounded once from the exact value.
+    pub one_minus: f32,
+    /// `1 + x`, rounded once from the exact value.
+    pub one_plus: f32,
+}
+
+impl OpenUnit {
+    /// `1 - x` and `1 + x` given in f64 (e.g. formed without cancellation).
+    pub fn from_parts(x: f64, one_minus: f64, one_plus: f64) -> Self {
+        Self {
+            x: x as f32,
+            one_minus: one_minus as f32,
+            one_plus: one_plus as f32,
+        }
+    }
+}
+
+/// Checks that an anisotropy parameter lies in the open interval (-1, 1)
+/// (in f64: the value as given) and keeps it as an [`OpenUnit`].
+pub(crate) fn check_open_unit_f64(name: &'static str, value: f64) -> Result<OpenUnit, ParamError> {
     if value.is_finite() && value.abs() < 1.0 {
-        Ok(value)
+        Ok(OpenUnit::from_parts(value, 1.0 - value, 1.0 + value))
     } else {
         Err(ParamError {
             component: None,
@@ -315,19 +343,19 @@ impl PhaseFunction {
     }
 
     /// Henyey-Greenstein with mean cosine `g`; rejects `|g| >= 1` and NaN.
-    pub fn henyey_greenstein(g: f32) -> Result<Self, ParamError> {
+    pub fn henyey_greenstein(g: impl Into<f64>) -> Result<Self, ParamError> {
         HenyeyGreenstein::new(g).map(Self::HenyeyGreenstein)
     }
 
     /// Schlick with parameter `k` (physical form, k > 0 forward); rejects
     /// `|k| >= 1` and NaN.
-    pub fn schlick(k: f32) -> Result<Self, ParamError> {
+    pub fn schlick(k: impl Into<f64>) -> Result<Self, ParamError> {
         Schlick::new(k).map(Self::Schlick)
     }
 
     /// Schlick fitted to a Henyey-Greenstein `g` with `k = 1.5 g - 0.5 g^3`
     /// (see [`Schlick::from_g`]; the mean cosine is not exactly `g`).
-    pub fn schlick_from_g(g: f32) -> Result<Self, ParamError> {
+    pub fn schlick_from_g(g: impl Into<f64>) -> Result<Self, ParamError> {
         Schlick::from_g(g).map(Self::Schlick)
     }
 

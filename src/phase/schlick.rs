@@ -46,12 +46,16 @@
 //!
 //! (odd in g: negative g gives the negated values).
 
-use super::{Cosine, CosineSample, INV_4PI, ParamError, check_open_unit};
+use super::{Cosine, CosineSample, INV_4PI, OpenUnit, ParamError, check_open_unit_f64};
 
 /// Schlick's phase function with parameter `k` in (-1, 1), physical form.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Schlick {
     k: f32,
+    /// `1 - k`, rounded once from the value as given ([`super::OpenUnit`]).
+    a: f32,
+    /// `1 + k`, likewise.
+    b: f32,
 }
 
 /// Mean cosine of Schlick's function with parameter `k`, in f64.
@@ -74,26 +78,35 @@ pub fn schlick_mean_cosine(k: f64) -> f64 {
 impl Schlick {
     /// Schlick's function with parameter `k` (k > 0 forward). Errors (never
     /// panics, never clamps) unless `k` is finite with `|k| < 1`.
-    pub fn new(k: f32) -> Result<Self, ParamError> {
-        check_open_unit("k", k).map(|k| Self { k })
+    /// `k` is taken in f64 (an f32 converts exactly): `1 - k` and `1 + k` are
+    /// kept to f32's relative precision however close `k` is to +-1.
+    pub fn new(k: impl Into<f64>) -> Result<Self, ParamError> {
+        check_open_unit_f64("k", k.into()).map(Self::from_unit)
+    }
+
+    fn from_unit(u: OpenUnit) -> Self {
+        Self {
+            k: u.x,
+            a: u.one_minus,
+            b: u.one_plus,
+        }
     }
 
     /// The fit `k = 1.5 g - 0.5 g^3` to a Henyey-Greenstein lobe of mean cosine
     /// `g` (see the module docs for the mean cosine it really gives). Errors
-    /// unless `|g| < 1`, and when `g` is so close to +-1 that `k` rounds to
-    /// +-1 in f32 (`|g| > 1 - 2e-4` or so).
-    pub fn from_g(g: f32) -> Result<Self, ParamError> {
-        let g = check_open_unit("g", g)?;
-        let gd = g as f64;
-        let k = (1.5 * gd - 0.5 * gd * gd * gd) as f32;
-        Self::new(k).map_err(|_| ParamError {
-            component: None,
-            name: "g",
-            value: g.to_string(),
-            problem: format!(
-                "too close to +-1 for the Schlick fit: k = 1.5 g - 0.5 g^3 rounds to {k}"
-            ),
-        })
+    /// unless `|g| < 1`. `1 - k = (1 - g)^2 (2 + g) / 2` and `1 + k = (1 +
+    /// g)^2 (2 - g) / 2` are formed in f64 without cancellation, so `g` may
+    /// lie as close to +-1 as f64 allows (before hostile round 17 `k` was
+    /// rounded to f32 and `|g| > 1 - 2e-4` or so refused).
+    pub fn from_g(g: impl Into<f64>) -> Result<Self, ParamError> {
+        let g: f64 = g.into();
+        check_open_unit_f64("g", g)?;
+        let k = 1.5 * g - 0.5 * g * g * g;
+        Ok(Self::from_unit(OpenUnit::from_parts(
+            k,
+            0.5 * (1.0 - g) * (1.0 - g) * (2.0 + g),
+            0.5 * (1.0 + g) * (1.0 + g) * (2.0 - g),
+        )))
     }
 
     /// The parameter `k`.
@@ -108,9 +121,9 @@ impl Schlick {
     fn s(&self, c: &Cosine) -> f32 {
         let k = self.k;
         if k >= 0.0 {
-            (1.0 - k) + k * c.one_minus_mu
+            self.a + k * c.one_minus_mu
         } else {
-            (1.0 + k) - k * c.one_plus_mu
+            self.b - k * c.one_plus_mu
         }
     }
 
@@ -124,9 +137,8 @@ impl Schlick {
     /// (k >= 0) or `1 + mu` (k < 0).
     #[inline]
     pub fn eval_cosine(&self, c: &Cosine) -> f32 {
-        let k = self.k;
         let s = self.s(c);
-        INV_4PI * (1.0 - k) * (1.0 + k) / (s * s)
+        INV_4PI * self.a * self.b / (s * s)
     }
 
     /// Exact inverse-CDF sample of the cosine from `u` in [0, 1).
@@ -139,8 +151,7 @@ impl Schlick {
     /// relative to itself near u = 1, e.g. a mixture's rescaled number).
     #[inline]
     pub fn sample_cosine_split(&self, u: f32, one_minus_u: f32) -> CosineSample {
-        let k = self.k;
-        let (a, b) = (1.0 - k, 1.0 + k);
+        let (k, a, b) = (self.k, self.a, self.b);
         let e = if k >= 0.0 {
             a + 2.0 * k * u
         } else {
@@ -157,7 +168,7 @@ impl Schlick {
     #[inline]
     pub fn cdf(&self, mu: f32) -> f32 {
         let c = Cosine::from_mu(mu);
-        ((1.0 - self.k) * c.one_plus_mu / (2.0 * self.s(&c))).clamp(0.0, 1.0)
+        (self.a * c.one_plus_mu / (2.0 * self.s(&c))).clamp(0.0, 1.0)
     }
 
     /// Mean cosine `1/k - (1 - k^2)/(2 k^2) ln((1 + k)/(1 - k))` (series for
@@ -191,9 +202,17 @@ mod tests {
             last = k;
         }
         assert!((Schlick::from_g(0.9).unwrap().k() - 0.9855).abs() < 1e-6);
-        // k rounds to 1 in f32 for g within ~2e-4 of 1: reported, not clamped.
-        let e = Schlick::from_g(0.99999).unwrap_err();
-        assert!(e.problem.contains("rounds to 1"), "{e}");
+        // k rounds to 1 in f32 for g within ~2e-4 of 1, but 1 -+ k are kept
+        // from their cancellation-free forms (it was refused before hostile
+        // round 17).
+        let g = 0.99999f64;
+        let s = Schlick::from_g(g).unwrap();
+        let exact = 0.5 * (1.0 - g) * (1.0 - g) * (2.0 + g);
+        assert!(
+            (s.a as f64 / exact - 1.0).abs() < 1e-6,
+            "{} vs {exact}",
+            s.a
+        );
         assert!(Schlick::from_g(1.0).is_err());
     }
 

@@ -68,8 +68,9 @@ impl<'de> Deserialize<'de> for PhaseDesc {
 #[derive(Clone, Debug, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct HgDesc {
-    /// Mean cosine, dimensionless, in (-1, 1).
-    pub g: f32,
+    /// Mean cosine, dimensionless, in (-1, 1) (f64: as written; the lobe
+    /// keeps `1 -+ g` to f32 precision, [`HenyeyGreenstein::new`]).
+    pub g: f64,
 }
 
 /// `type = "schlick"`: exactly one of `k` and `g`.
@@ -77,9 +78,9 @@ pub struct HgDesc {
 #[serde(deny_unknown_fields)]
 pub struct SchlickDesc {
     /// Schlick's parameter in the physical form, in (-1, 1).
-    pub k: Option<f32>,
+    pub k: Option<f64>,
     /// A Henyey-Greenstein mean cosine mapped by `k = 1.5 g - 0.5 g^3`.
-    pub g: Option<f32>,
+    pub g: Option<f64>,
 }
 
 /// `type = "double-hg"`.
@@ -87,9 +88,9 @@ pub struct SchlickDesc {
 #[serde(deny_unknown_fields)]
 pub struct DoubleHgDesc {
     /// Mean cosine of the first lobe, in (-1, 1).
-    pub g1: f32,
+    pub g1: f64,
     /// Mean cosine of the second lobe, in (-1, 1).
-    pub g2: f32,
+    pub g2: f64,
     /// Weight of the first lobe, in [0, 1].
     pub weight: f32,
 }
@@ -172,7 +173,7 @@ impl PhaseDesc {
                 )),
             },
             PhaseDesc::DoubleHg(DoubleHgDesc { g1, g2, weight }) => {
-                let lobe = |name: &'static str, g: f32| {
+                let lobe = |name: &'static str, g: f64| {
                     HenyeyGreenstein::new(g)
                         .map(Lobe::HenyeyGreenstein)
                         .map_err(|e| KeyError::new(format!("{key}.{name}"), e.value, e.problem))
@@ -298,6 +299,44 @@ mod tests {
         assert!((m.mean_cosine() - 0.75 * Schlick::new(-0.5).unwrap().mean_cosine()).abs() < 1e-6);
     }
 
+    /// Parameters within 3e-6 of +-1 are used as written, not as their f32
+    /// rounding (hostile round 17 F01: `g = 0.9999999` became 0.99999988,
+    /// whose `1 - g` is 19% larger, and Seeliger's slab read 19% high, z =
+    /// +402; `0.99999999` rounds to 1 in f32 and was refused as outside (-1,
+    /// 1)). The value at `mu = -0.75` (the semi-infinite slab's backward
+    /// direction) against the formula in f64, to f32's few roundings.
+    #[test]
+    fn parameters_next_to_one_are_used_as_written() {
+        use crate::phase::Cosine;
+        let hg = |g: f64, mu: f64| {
+            (1.0 - g) * (1.0 + g)
+                / (4.0 * std::f64::consts::PI * (1.0 + g * g - 2.0 * g * mu).powf(1.5))
+        };
+        let schlick = |k: f64, mu: f64| {
+            (1.0 - k) * (1.0 + k) / (4.0 * std::f64::consts::PI * (1.0 - k * mu).powi(2))
+        };
+        for x in [0.9999999f64, -0.9999999, 0.99999999, -0.99999999, 0.99999] {
+            for mu in [-0.75f64, 0.3, 0.999] {
+                let c = Cosine::from_mu(mu as f32);
+                let mu = c.mu as f64;
+                let p = build(&format!("phase = {{ type = \"hg\", g = {x} }}")).unwrap();
+                let want = hg(x, mu);
+                let got = p.eval_cosine(&c) as f64;
+                assert!(
+                    (got / want - 1.0).abs() < 1e-5,
+                    "hg g {x} mu {mu}: {got} vs {want}"
+                );
+                let p = build(&format!("phase = {{ type = \"schlick\", k = {x} }}")).unwrap();
+                let want = schlick(x, mu);
+                let got = p.eval_cosine(&c) as f64;
+                assert!(
+                    (got / want - 1.0).abs() < 1e-5,
+                    "schlick k {x} mu {mu}: {got} vs {want}"
+                );
+            }
+        }
+    }
+
     #[test]
     fn rejects_out_of_range_parameters_with_key_paths() {
         assert_eq!(
@@ -312,11 +351,7 @@ mod tests {
             build(r#"phase = { type = "schlick", k = 1.0 }"#).unwrap_err(),
             "media.fog.phase.k = 1: must be in (-1, 1)"
         );
-        assert!(
-            build(r#"phase = { type = "schlick", g = 0.99999 }"#)
-                .unwrap_err()
-                .starts_with("media.fog.phase.g = 0.99999: too close to +-1")
-        );
+        assert!(build(r#"phase = { type = "schlick", g = 0.99999 }"#).is_ok());
         assert_eq!(
             build(r#"phase = { type = "schlick" }"#).unwrap_err(),
             "media.fog.phase: schlick needs exactly one of `k` or `g`"
