@@ -124,6 +124,11 @@ pub struct RayMarchSettings {
     /// Estimate the quadrature error with a coarse companion render
     /// ([`raymarch_error`]).
     pub error_estimate: bool,
+    /// Cut each camera-ray medium segment (and marched shadow-ray segment)
+    /// at the kinks of the medium's density before cutting it into equal
+    /// steps (see [`raymarch`], "Steps"); the error estimate's coarse
+    /// companion turns it off.
+    pub align_kinks: bool,
     /// The box around all triangles, point lights and bounded media, which
     /// bounds the march in an unbounded medium; filled in at load by
     /// [`raymarch::resolve`] (`None` for an empty scene).

@@ -178,7 +178,9 @@ use std::f32::consts::PI;
 /// within [`RayMarchSettings::max_steps`]: a step that is not a finite
 /// positive number, or one so small that a ray across the scene bounds and
 /// its tail would need more steps (`3 D / step`, `D` the diagonal of the
-/// bounds and the camera position). Errors name the key and the value.
+/// bounds and the camera position, plus, with [`RayMarchSettings::align_kinks`],
+/// the most kinks a line can cross in the scene's media). Errors name the
+/// key and the value.
 ///
 /// The step is checked only when the ray marcher is the integrator
 /// (`step_key`: the step's name as the user gave it, `raymarch.step` or
@@ -218,7 +220,15 @@ pub fn resolve(
     let diag = bounds.map_or(0.0, |(lo, hi)| {
         (hi.max(camera_position) - lo.min(camera_position)).length() as f64
     });
-    let needed = 3.0 * diag / rm.step as f64;
+    // Aligned to the kinks, a line's steps are at most its length over the
+    // step plus one per piece: one more per kink along it (module docs,
+    // "Steps"), at most `max_kinks` per medium.
+    let kinks: u64 = if rm.align_kinks {
+        media.iter().map(Medium::max_kinks).sum()
+    } else {
+        0
+    };
+    let needed = 3.0 * diag / rm.step as f64 + kinks as f64;
     if used && needed > rm.max_steps as f64 {
         return Err(KeyError::new(
             key,
@@ -226,7 +236,14 @@ pub fn resolve(
             format!(
                 "too small for the scene: a camera ray across its bounds and the camera \
                  (diagonal {diag:.4}) and the tail beyond them would take {needed:.3e} \
-                 steps, more than raymarch.max_steps = {}",
+                 steps{}, more than raymarch.max_steps = {}",
+                if kinks > 0 {
+                    format!(
+                        " (with one more at each of up to {kinks} kinks of the media's densities)"
+                    )
+                } else {
+                    String::new()
+                },
                 rm.max_steps
             ),
         ));
@@ -730,89 +747,106 @@ fn march_camera_segment(
     } else {
         tail_start(rm, ray, t0)
     };
+    // Pieces between the density's kinks (module docs, "Steps"), each cut
+    // into its own equal steps; one piece where there are none.
+    let mut cuts = Vec::new();
+    if rm.align_kinks && t1.is_finite() {
+        kink_cuts(m, ray, t0, t1, rm.step, &mut cuts);
+    }
     let (t0, t_march) = (t0 as f64, t_march as f64);
-    let length = t_march - t0;
-    let n = budget.take(((length / rm.step as f64).ceil() as u64).max(1));
-    let h = length / n as f64;
-    counters.march_steps += n;
     let mut cached: Option<(Rgb, Rgb)> = None;
     let mut cut = false;
     let cutoff = rm.cutoff_transmittance as f64;
     let max_depth = rm.max_step_depth as f64;
-    'steps: for i in 0..n {
-        let a0 = t0 + i as f64 * h;
-        let b0 = if i + 1 < n {
-            t0 + (i + 1) as f64 * h
-        } else {
-            t_march
-        };
-        // Sub-steps of an optically thick step (module docs), chosen one at
-        // a time, each by the extinction at its own middle in the channels
-        // not yet cut off: a dense channel stops shortening the sub-steps
-        // once it is cut off (round 11: a channel of 1e7 cut every step into
-        // 2e6 sub-steps, took the ray's whole budget and left the later
-        // segments black), and empty space next to a dense voxel is not cut
-        // by the voxel's extinction (round 13: the step's middle in a voxel
-        // of 1e14 cut the empty start of the step into sub-steps of 1e-15
-        // until the budget was spent). Each sub-step past the first takes
-        // one from the ray's budget; with none left the rest of the step is
-        // one sub-step.
-        let mut a = a0;
-        while a < b0 {
-            let t_now = transmit(tau);
-            let live = |st: DVec3, h: f64| {
-                let d = |s: f64, t: f64| if t > cutoff && t > 0.0 { s * h } else { 0.0 };
-                d(st.x, t_now.x).max(d(st.y, t_now.y)).max(d(st.z, t_now.z))
+    let mut piece_start = t0;
+    'pieces: for k in 0..=cuts.len() {
+        // With the budget spent, the rest of the segment is one piece (one
+        // step): at most one step past `max_steps` per segment, as before.
+        let last_piece = k == cuts.len() || budget.left == 0;
+        let piece_end = if last_piece { t_march } else { cuts[k] };
+        let (pa, length) = (piece_start, piece_end - piece_start);
+        piece_start = piece_end;
+        let n = budget.take(((length / rm.step as f64).ceil() as u64).max(1));
+        let h = length / n as f64;
+        counters.march_steps += n;
+        for i in 0..n {
+            let a0 = pa + i as f64 * h;
+            let b0 = if i + 1 < n {
+                pa + (i + 1) as f64 * h
+            } else {
+                piece_end
             };
-            let mut b = b0;
-            if budget.left > 0 {
-                let depth_of = |h: f64| {
-                    let (sa, ss) = m.sigma_a_s(seg.point_f64(&scene.geometry, a + 0.5 * h));
-                    live((sa + ss).as_dvec3(), h)
+            // Sub-steps of an optically thick step (module docs), chosen one at
+            // a time, each by the extinction at its own middle in the channels
+            // not yet cut off: a dense channel stops shortening the sub-steps
+            // once it is cut off (round 11: a channel of 1e7 cut every step into
+            // 2e6 sub-steps, took the ray's whole budget and left the later
+            // segments black), and empty space next to a dense voxel is not cut
+            // by the voxel's extinction (round 13: the step's middle in a voxel
+            // of 1e14 cut the empty start of the step into sub-steps of 1e-15
+            // until the budget was spent). Each sub-step past the first takes
+            // one from the ray's budget; with none left the rest of the step is
+            // one sub-step.
+            let mut a = a0;
+            while a < b0 {
+                let t_now = transmit(tau);
+                let live = |st: DVec3, h: f64| {
+                    let d = |s: f64, t: f64| if t > cutoff && t > 0.0 { s * h } else { 0.0 };
+                    d(st.x, t_now.x).max(d(st.y, t_now.y)).max(d(st.z, t_now.z))
                 };
-                let h = sub_step_length(b0 - a, max_depth, depth_of);
-                if a + h > a && a + h < b0 {
-                    b = a + h;
-                    budget.left -= 1;
-                    counters.march_steps += 1;
-                }
-            }
-            let hh = b - a;
-            let t_a = transmit(tau);
-            match rm.rule {
-                QuadratureRule::Left => {
-                    let (s, st) = source(a, counters);
-                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
-                    l += thick_or(t_a, s, st, hh, max_depth, t_a * s * hh);
-                    tau += st * hh;
-                }
-                QuadratureRule::Midpoint => {
-                    let (s, st) = source(0.5 * (a + b), counters);
-                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
-                    let rule = transmit(tau + st * (0.5 * hh)) * s * hh;
-                    l += thick_or(t_a, s, st, hh, max_depth, rule);
-                    tau += st * hh;
-                }
-                QuadratureRule::Trapezoid => {
-                    let (sa, sta) = match cached {
-                        Some(c) => c,
-                        None => source(a, counters),
+                let mut b = b0;
+                if budget.left > 0 {
+                    let depth_of = |h: f64| {
+                        let (sa, ss) = m.sigma_a_s(seg.point_f64(&scene.geometry, a + 0.5 * h));
+                        live((sa + ss).as_dvec3(), h)
                     };
-                    let (sb, stb) = source(b, counters);
-                    let (sa, sta, sb, stb) =
-                        (sa.as_dvec3(), sta.as_dvec3(), sb.as_dvec3(), stb.as_dvec3());
-                    let tau_b = tau + (sta + stb) * (0.5 * hh);
-                    let rule = (t_a * sa + transmit(tau_b) * sb) * (0.5 * hh);
-                    l += thick_or(t_a, 0.5 * (sa + sb), 0.5 * (sta + stb), hh, max_depth, rule);
-                    tau = tau_b;
-                    cached = Some((sb.as_vec3(), stb.as_vec3()));
+                    let h = sub_step_length(b0 - a, max_depth, depth_of);
+                    if a + h > a && a + h < b0 {
+                        b = a + h;
+                        budget.left -= 1;
+                        counters.march_steps += 1;
+                    }
                 }
+                let hh = b - a;
+                let t_a = transmit(tau);
+                match rm.rule {
+                    QuadratureRule::Left => {
+                        let (s, st) = source(a, counters);
+                        let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                        l += thick_or(t_a, s, st, hh, max_depth, t_a * s * hh);
+                        tau += st * hh;
+                    }
+                    QuadratureRule::Midpoint => {
+                        let (s, st) = source(0.5 * (a + b), counters);
+                        let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                        let rule = transmit(tau + st * (0.5 * hh)) * s * hh;
+                        l += thick_or(t_a, s, st, hh, max_depth, rule);
+                        tau += st * hh;
+                    }
+                    QuadratureRule::Trapezoid => {
+                        let (sa, sta) = match cached {
+                            Some(c) => c,
+                            None => source(a, counters),
+                        };
+                        let (sb, stb) = source(b, counters);
+                        let (sa, sta, sb, stb) =
+                            (sa.as_dvec3(), sta.as_dvec3(), sb.as_dvec3(), stb.as_dvec3());
+                        let tau_b = tau + (sta + stb) * (0.5 * hh);
+                        let rule = (t_a * sa + transmit(tau_b) * sb) * (0.5 * hh);
+                        l += thick_or(t_a, 0.5 * (sa + sb), 0.5 * (sta + stb), hh, max_depth, rule);
+                        tau = tau_b;
+                        cached = Some((sb.as_vec3(), stb.as_vec3()));
+                    }
+                }
+                if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
+                    cut = true;
+                    break 'pieces;
+                }
+                a = b;
             }
-            if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
-                cut = true;
-                break 'steps;
-            }
-            a = b;
+        }
+        if last_piece {
+            break;
         }
     }
     if !t1.is_finite() && !cut {
@@ -854,6 +888,36 @@ fn march_camera_segment(
     }
     *tr = transmit(tau).as_vec3();
     l.as_vec3()
+}
+
+/// Cuts closer than `step / KINK_MERGE` to the previous cut (or to an end of
+/// the segment) are dropped: a kink that close to a step's end adds at most
+/// `(1 / KINK_MERGE)^2` of the error of a kink in the step's middle.
+const KINK_MERGE: f64 = 1024.0;
+
+/// The cuts of the segment `[t0, t1]` of `ray` in medium `m` at the kinks
+/// of its density ([`Medium::kinks`]), strictly inside and increasing,
+/// written to `out` (cleared first): those closer than `step / KINK_MERGE`
+/// to the previous cut or to an end are dropped.
+fn kink_cuts(m: &Medium, ray: &Ray, t0: f32, t1: f32, step: f32, out: &mut Vec<f64>) {
+    out.clear();
+    m.kinks(ray, t0, t1, out);
+    if out.is_empty() {
+        return;
+    }
+    if !out.is_sorted() {
+        out.sort_by(f64::total_cmp);
+    }
+    let tol = step as f64 / KINK_MERGE;
+    let (t0, t1) = (t0 as f64, t1 as f64);
+    let mut last = t0;
+    out.retain(|&t| {
+        let keep = t - last >= tol && t1 - t >= tol;
+        if keep {
+            last = t;
+        }
+        keep
+    });
 }
 
 /// Most evaluations of the extinction that choose one sub-step.
@@ -1480,7 +1544,7 @@ fn transmittance(
                 Some((t0, t1)) => exp_neg(if rm.exact_light_transmittance || m.is_homogeneous() {
                     m.optical_depth(ray, t0, t1)
                 } else {
-                    marched_optical_depth(m, ray, t0, t1, rm.step, rm.rule)
+                    marched_optical_depth(m, ray, t0, t1, rm.step, rm.rule, rm.align_kinks)
                 }),
                 None => Rgb::ONE,
             }
@@ -1498,24 +1562,50 @@ fn marched_optical_depth(
     t1: f32,
     step: f32,
     rule: QuadratureRule,
+    align_kinks: bool,
 ) -> Rgb {
     if !t1.is_finite() {
         return m.optical_depth(ray, t0, t1);
     }
-    let n = (((t1 - t0) / step).ceil() as u64).max(1);
-    let h = (t1 - t0) / n as f32;
     let sigma_t = |t: f32| {
         let (a, s) = m.sigma_a_s(ray.at(t));
         a + s
     };
+    let piece = |t0: f32, t1: f32| {
+        let n = (((t1 - t0) / step).ceil() as u64).max(1);
+        let h = (t1 - t0) / n as f32;
+        let mut tau = Rgb::ZERO;
+        for i in 0..n {
+            let a = t0 + i as f32 * h;
+            tau += match rule {
+                QuadratureRule::Left => sigma_t(a) * h,
+                QuadratureRule::Midpoint => sigma_t(a + 0.5 * h) * h,
+                QuadratureRule::Trapezoid => (sigma_t(a) + sigma_t(a + h)) * (0.5 * h),
+            };
+        }
+        tau
+    };
+    let mut cuts = Vec::new();
+    if align_kinks {
+        kink_cuts(m, ray, t0, t1, step, &mut cuts);
+    }
+    if cuts.is_empty() {
+        return piece(t0, t1);
+    }
+    // Each piece between kinks gets its own equal steps (module docs,
+    // "Steps"); the cuts are rounded to `f32` like the ray's other distances
+    // here, and rounding can only merge two of them.
     let mut tau = Rgb::ZERO;
-    for i in 0..n {
-        let a = t0 + i as f32 * h;
-        tau += match rule {
-            QuadratureRule::Left => sigma_t(a) * h,
-            QuadratureRule::Midpoint => sigma_t(a + 0.5 * h) * h,
-            QuadratureRule::Trapezoid => (sigma_t(a) + sigma_t(a + h)) * (0.5 * h),
-        };
+    let mut a = t0;
+    for &c in &cuts {
+        let c = c as f32;
+        if c > a {
+            tau += piece(a, c);
+            a = c;
+        }
+    }
+    if t1 > a {
+        tau += piece(a, t1);
     }
     tau
 }

@@ -248,6 +248,10 @@ pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
             fine.edge_levels.saturating_sub(1)
         },
         error_estimate: false,
+        // The unaligned march: its steps straddle the density's kinks, whose
+        // first-order error the aligned fine render does not have (module
+        // docs, "Why it is honest").
+        align_kinks: false,
         ..*fine
     }
 }

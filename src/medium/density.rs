@@ -15,6 +15,7 @@
 use super::erf::erf_diff;
 use super::grid::VoxelGrid;
 use crate::math::Vec3;
+use glam::DVec3;
 
 /// What the estimators and the majorant builder need from a density field.
 /// Implemented by every concrete field so that the collision loops are
@@ -68,6 +69,31 @@ impl Ramp {
             v0,
             v1,
         })
+    }
+}
+
+impl Ramp {
+    /// Where the local ray `o + t d` crosses the ramp's start (`s = 0`) and
+    /// end (`s = 1`) planes for `t` strictly inside `[ta, tb]`, in
+    /// increasing order, pushed onto `out`: the kinks of the clamped ramp
+    /// along the ray (none if `v0 = v1`, where the density is constant).
+    /// `s(t)` is evaluated in `f64` from the local ray as given.
+    pub fn kinks(&self, o: DVec3, d: DVec3, ta: f64, tb: f64, out: &mut Vec<f64>) {
+        if self.v0 == self.v1 || !(ta < tb) {
+            return;
+        }
+        let g = self.gradient.as_dvec3();
+        let alpha = o.dot(g) + self.offset as f64;
+        let beta = d.dot(g);
+        if beta == 0.0 || !beta.is_finite() {
+            return;
+        }
+        let (a, b) = ((0.0 - alpha) / beta, (1.0 - alpha) / beta);
+        for t in if a < b { [a, b] } else { [b, a] } {
+            if t > ta && t < tb {
+                out.push(t);
+            }
+        }
     }
 }
 
@@ -479,6 +505,37 @@ impl Density {
     /// Conservative bounds over a local box.
     pub fn bounds(&self, lo: Vec3, hi: Vec3) -> (f32, f32) {
         with_density!(self, d => d.bounds(lo, hi))
+    }
+
+    /// Where the density along the local ray `o + t d` (`t` in `(ta, tb)`,
+    /// inside the cube) has a kink, in increasing order, pushed onto `out`:
+    /// a grid's planes through sample centres ([`VoxelGrid::kinks`]), a
+    /// ramp's start and end planes ([`Ramp::kinks`]); none for the smooth
+    /// fields (blobs, noise, constant). `o64`, `d64`: the same ray in `f64`.
+    /// (Noise clamped at 0 has kinks where it crosses 0; they are not
+    /// found.)
+    pub fn kinks(
+        &self,
+        (o, d): (Vec3, Vec3),
+        (o64, d64): (DVec3, DVec3),
+        ta: f32,
+        tb: f32,
+        out: &mut Vec<f64>,
+    ) {
+        match self {
+            Density::Grid(g) => g.kinks(o, d, ta, tb, out),
+            Density::Ramp(r) => r.kinks(o64, d64, ta as f64, tb as f64, out),
+            Density::Blobs(_) | Density::Noise(_) | Density::Constant(_) => {}
+        }
+    }
+
+    /// The most kinks [`Density::kinks`] can find along one line.
+    pub fn max_kinks(&self) -> u64 {
+        match self {
+            Density::Grid(g) => g.max_kinks(),
+            Density::Ramp(_) => 2,
+            Density::Blobs(_) | Density::Noise(_) | Density::Constant(_) => 0,
+        }
     }
 
     /// Short name for reports: "grid", "ramp", "blobs", "noise", "constant".

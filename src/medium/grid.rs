@@ -97,6 +97,48 @@ impl VoxelGrid {
     }
 }
 
+impl VoxelGrid {
+    /// The interpolation cells (between the planes through sample centres,
+    /// plus the clamped half cells at the faces: cells `-1 ..= n - 1` of
+    /// each axis) that the local ray `o + t d` crosses for `t` in `[ta, tb]`
+    /// (inside the cube), in order: inside one the density along the ray is
+    /// a cubic polynomial in `t`, across their planes its derivative jumps.
+    fn interpolation_cells(&self, o: Vec3, d: Vec3, ta: f32, tb: f32) -> Dda {
+        let n = Vec3::new(self.res[0] as f32, self.res[1] as f32, self.res[2] as f32);
+        // Interpolation-cell space: planes at sample centres, cells -1 ..= n - 1.
+        let q0 = o * n - Vec3::splat(0.5);
+        let dq = d * n;
+        let hi = [
+            self.res[0] as i32 - 1,
+            self.res[1] as i32 - 1,
+            self.res[2] as i32 - 1,
+        ];
+        Dda::new(q0, dq, ta, tb, [-1; 3], hi)
+    }
+
+    /// Where the local ray `o + t d` crosses a plane through sample centres
+    /// for `t` strictly inside `[ta, tb]`, in increasing order, pushed onto
+    /// `out`: the kinks of the trilinear density along the ray (the walk of
+    /// [`DensityField::optical_depth`], whose cells these planes bound). At
+    /// most [`VoxelGrid::max_kinks`] of them.
+    pub fn kinks(&self, o: Vec3, d: Vec3, ta: f32, tb: f32, out: &mut Vec<f64>) {
+        if !(ta < tb) {
+            return;
+        }
+        for seg in self.interpolation_cells(o, d, ta, tb) {
+            if seg.t1 > ta && seg.t1 < tb {
+                out.push(seg.t1 as f64);
+            }
+        }
+    }
+
+    /// The most kinks one line can cross: one per plane through sample
+    /// centres, `nx + ny + nz`.
+    pub fn max_kinks(&self) -> u64 {
+        self.res.iter().map(|&r| r as u64).sum()
+    }
+}
+
 #[inline]
 fn axis(x: f32, n: u32) -> (usize, usize, f32) {
     let last = (n - 1) as f32;
@@ -131,18 +173,9 @@ impl DensityField for VoxelGrid {
         if !(ta < tb) {
             return (0.0, 0);
         }
-        let n = Vec3::new(self.res[0] as f32, self.res[1] as f32, self.res[2] as f32);
-        // Interpolation-cell space: planes at sample centres, cells -1 ..= n - 1.
-        let q0 = o * n - Vec3::splat(0.5);
-        let dq = d * n;
-        let hi = [
-            self.res[0] as i32 - 1,
-            self.res[1] as i32 - 1,
-            self.res[2] as i32 - 1,
-        ];
         let mut tau = 0.0f64;
         let mut lookups = 0u64;
-        for seg in Dda::new(q0, dq, ta, tb, [-1; 3], hi) {
+        for seg in self.interpolation_cells(o, d, ta, tb) {
             let h = (seg.t1 - seg.t0) as f64;
             if h <= 0.0 {
                 continue;

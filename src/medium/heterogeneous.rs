@@ -336,6 +336,41 @@ impl Heterogeneous {
         }
     }
 
+    /// Where the coefficients along the world ray have a kink or a jump for
+    /// `t` strictly inside `[t0, t1]`, in increasing order, pushed onto
+    /// `out` (world distances; the local ray's parameter is the world
+    /// distance, [`LocalRay`]): the density's kinks ([`Density::kinks`]:
+    /// a grid's planes through sample centres, a ramp's clamp planes) and,
+    /// for such a density, where the ray enters and leaves the cube (inside
+    /// `[t0, t1]` only when the placement is not axis-aligned). Nothing for
+    /// the smooth densities.
+    pub fn kinks(&self, ray: &Ray, t0: f32, t1: f32, out: &mut Vec<f64>) {
+        if self.density.max_kinks() == 0 {
+            return;
+        }
+        let Some((lr, a, b)) = self.segment(ray, t0, t1) else {
+            return;
+        };
+        let m = &self.placement.world_to_local_f64;
+        let o64 = m.transform_point3(ray.o.as_dvec3());
+        let d64 = m.transform_vector3(ray.d.as_dvec3());
+        if a > t0 {
+            out.push(a as f64);
+        }
+        self.density.kinks((lr.o, lr.d), (o64, d64), a, b, out);
+        if b < t1 {
+            out.push(b as f64);
+        }
+    }
+
+    /// The most entries [`Self::kinks`] can push for one line.
+    pub fn max_kinks(&self) -> u64 {
+        match self.density.max_kinks() {
+            0 => 0,
+            k => k + 2,
+        }
+    }
+
     /// The phase function.
     pub fn phase(&self) -> &PhaseFunction {
         &self.params.phase

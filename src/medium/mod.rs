@@ -156,6 +156,24 @@ impl Medium {
         }
     }
 
+    /// Where the coefficients along the world ray `[t0, t1]` have a kink or
+    /// a jump, strictly inside, in increasing order, pushed onto `out`
+    /// ([`Heterogeneous::kinks`]; none for homogeneous media). The ray
+    /// marcher cuts its steps there.
+    pub fn kinks(&self, ray: &Ray, t0: f32, t1: f32, out: &mut Vec<f64>) {
+        if let Medium::Heterogeneous(h) = self {
+            h.kinks(ray, t0, t1, out);
+        }
+    }
+
+    /// The most kinks [`Medium::kinks`] can find along one line.
+    pub fn max_kinks(&self) -> u64 {
+        match self {
+            Medium::Homogeneous(_) => 0,
+            Medium::Heterogeneous(h) => h.max_kinks(),
+        }
+    }
+
     /// Short description for reports, e.g. "homogeneous" or "heterogeneous grid (grid majorant 16^3)".
     pub fn describe(&self) -> String {
         match self {

@@ -457,6 +457,7 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
             max_step_depth,
             max_steps: count("raymarch.max_steps", m.max_steps, 1)?,
             error_estimate: m.error_estimate,
+            align_kinks: m.align_kinks,
             scene_bounds: None,
         },
         time_limit_s: r.time_limit,

@@ -170,6 +170,10 @@ pub struct RayMarchDesc {
     /// Estimate the quadrature error with a coarse companion render, printed
     /// in the summary and written to the EXR header.
     pub error_estimate: bool,
+    /// Cut each medium segment at the kinks of its density (a grid's planes
+    /// through voxel centres, a ramp's clamp planes) before cutting it into
+    /// equal steps.
+    pub align_kinks: bool,
 }
 
 impl Default for RayMarchDesc {
@@ -186,6 +190,7 @@ impl Default for RayMarchDesc {
             max_step_depth: 0.1,
             max_steps: crate::integrator::DEFAULT_MAX_STEPS as i64,
             error_estimate: true,
+            align_kinks: true,
         }
     }
 }
