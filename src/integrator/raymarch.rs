@@ -4,8 +4,9 @@
 //! No random numbers are used. Each pixel is the mean over an `n x n` grid
 //! of sub-pixel cells (`raymarch.subpixels`), each valued as the section
 //! "Pixels" below says. Along a
-//! camera ray, each medium segment is cut into equal steps no longer than
-//! `raymarch.step`, and the in-scattered and emitted radiance
+//! camera ray, each medium segment is cut at the kinks of the medium's
+//! density and each piece into equal steps no longer than `raymarch.step`
+//! (section "Steps"), and the in-scattered and emitted radiance
 //! `T(t) (sigma_s(t) L_s(t) + sigma_a(t) L_e)` is integrated with the chosen
 //! rule; the camera transmittance `T` is advanced with `exp(-sigma_t h)` per
 //! step (never the lecture's `1 - sigma_t h`, which goes negative):
@@ -33,6 +34,45 @@
 //! would need a sphere of directions at every step), so the scene loader
 //! refuses the marcher for such media (`refuse_scattered_emission` in
 //! `scene::build`) instead of returning the directly seen emission alone.
+//!
+//! ## Steps
+//!
+//! The rules' second order holds where the integrand is smooth inside each
+//! step. Along a ray a trilinear grid is a cubic polynomial only inside one
+//! interpolation cell (between the planes through voxel centres, plus the
+//! clamped half cells at the faces), and a `ramp` is linear only between
+//! its start and end planes, where it is clamped: at those planes the
+//! density's derivative jumps (a kink), and a step that straddles one has a
+//! first-order error whose size and sign depend on where the kink falls in
+//! the step, so halving the step did not steadily reduce the error (hostile
+//! round 16 F01: a 1 x 8 x 1 grid with empty voxels, absorbing only, read
+//! +3.25e-3 at the default step, the error estimate said 2.31e-3, and the
+//! error went -3.65e-3, -1.78e-3, +6.9e-5, -1.4e-5 at steps 0.04 to
+//! 0.005). So with `raymarch.align_kinks` (default true) a medium segment
+//! is first cut at its kinks ([`Medium::kinks`]): for a grid the ray's
+//! crossings of the interpolation-cell planes, from the same walk
+//! (`Dda` in the grid's unit-cube space) as the grid's optical depth, whose
+//! parameter is the world distance, and where the ray enters and leaves
+//! the medium's cube (inside the segment only for a rotated placement:
+//! there the density jumps to 0); for a ramp the crossings of its two
+//! planes (and the cube's, likewise); none for blobs, noise, constant
+//! densities and homogeneous media (noise clamped at 0 kinks where it
+//! crosses 0; those kinks are not found). Cuts closer than `step / 1024`
+//! ([`KINK_MERGE`]) to the previous one or to the segment's end are
+//! dropped (such a kink costs at most `1024^-2` of a straddled kink's
+//! error). Each piece then gets its own `ceil(len / step)` equal steps (at
+//! least 1) from the ray's step budget, and the sub-steps of thick steps
+//! (below) stay inside each step. A piecewise-linear density is then
+//! marched exactly by the midpoint and trapezoid rules where only
+//! absorption matters (F01's case: relative error 3e-8), and with
+//! emission or in-scattering the error falls like `step^2` in the step
+//! actually taken (`tests/raymarch_kinks.rs`). The cost is up to one step
+//! more per kink: a grid finer than the step gets one step per
+//! interpolation cell crossed (smoke at 64 x 64: docs/BENCHMARKS.md). The
+//! same cuts are made in the marched shadow-ray transmittance
+//! (`light_transmittance = "march"`). The error estimate's coarse
+//! companion marches unaligned ([`super::raymarch_error`], "Why it is
+//! honest").
 //!
 //! ## Pixels
 //!
@@ -114,10 +154,14 @@
 //!   - the transmittance left for the environment seen through the rest is
 //!     `T(t_B)` where `sigma_t = 0` and exactly 0 elsewhere.
 //! - A camera ray takes at most [`RayMarchSettings::max_steps`] steps (plus
-//!   one per medium segment, at most 256 segments). [`resolve`] refuses at
-//!   load a step so small that a ray across `B` and its tail would need more
-//!   (`3 D / step > max_steps`, `D` the diagonal of `B` and the camera
-//!   position); since a ray's medium segments lie on one line inside `B`, the
+//!   one per medium segment, at most 256 segments: once the budget is spent,
+//!   the rest of a segment, kinks and all, is one step). [`resolve`] refuses
+//!   at load a step so small that a ray across `B` and its tail would need
+//!   more (`3 D / step + K > max_steps`, `D` the diagonal of `B` and the
+//!   camera position, `K` the most kinks a line can cross in the scene's
+//!   media with `align_kinks`: `nx + ny + nz + 2` per grid, 4 per ramp, since
+//!   a line's pieces take at most its length over the step plus one step
+//!   each); since a ray's medium segments lie on one line inside `B`, the
 //!   cap does not lengthen the steps of a render it accepted (except for an
 //!   orthographic camera's ray origins, up to half its view width away).
 //! - The camera transmittance cut-off (`cutoff_transmittance`, which may be

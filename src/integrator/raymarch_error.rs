@@ -13,8 +13,9 @@
 //!
 //! **How.** After the image (the *fine* render, the one kept) a *coarse
 //! companion* of the whole image is rendered with every quadrature coarser at
-//! once: twice the step, a quarter of the environment directions, half the
-//! area-light points per edge (a quarter of the points), half the sub-pixel
+//! once: twice the step, unaligned with the density's kinks ("Kinks",
+//! below), a quarter of the environment directions, half the area-light
+//! points per edge (a quarter of the points), half the sub-pixel
 //! grid per axis with the same levels of edge refinement (or, for a grid of
 //! one cell, one level less): leaves twice as large at edges, whose error,
 //! first order in the leaf size, about doubles; see [`coarse_settings`].
@@ -56,6 +57,26 @@
 //! signs cancel in the coarse image, which is why the aggregate numbers, not
 //! single pixels, are the ones to trust; tests/raymarch_ground_truth.rs checks
 //! `measured <= estimate` against much finer renders.
+//!
+//! **Kinks.** The premise fails for the step where the density has kinks
+//! along the ray (a grid's planes through voxel centres, a ramp's clamp
+//! planes): a step straddling one has a first-order error of erratic size
+//! and sign, and halving the step did not halve it (hostile round 16 F01:
+//! +3.25e-3 at the default step with an estimate of 2.31e-3, 1.4 times
+//! under). The fine render therefore cuts its segments at the kinks first
+//! (module docs of [`super::raymarch`], "Steps") and converges at its
+//! nominal second order, while the companion marches unaligned
+//! (`align_kinks = false`) at twice the step, keeping the kink error: its
+//! error is about 4 times the fine render's smooth error plus the kink
+//! terms, so `|fine - coarse|` is at least the fine error unless the kink
+//! terms cancel the smooth part in the coarse image (F01's cases: grey,
+//! fine error 3e-8, estimate 5.6e-3; the emitting ea, 1.1e-4 / 2.5e-4
+//! (mean / max) against 1.4e-3 / 2.8e-3; `tests/raymarch_kinks.rs`). Where
+//! voxels are shorter than the step every piece is one step, and the fine
+//! and coarse renders still differ, the companion's steps straddling the
+//! kinks: the estimate is then mostly the unaligned march's error, a large
+//! overestimate (a 1 x 64 x 1 grid at step 0.02: estimate 0.13, error
+//! 9e-5).
 //!
 //! **What is reported** ([`QuadratureError`]):
 //!
