@@ -9,8 +9,10 @@
 //! halving the step at least halves the error) read 1.4 times too low.
 //!
 //! The marcher now cuts each medium segment at the kinks first
-//! (`raymarch.align_kinks`, default true) and the estimate's coarse
-//! companion marches unaligned at twice the step.
+//! (`raymarch.align_kinks`, default true; also in marched shadow rays) and
+//! the estimate's coarse companion marches unaligned at twice the step.
+//! Each test fails with `align_kinks = false` (the old march): what it read
+//! then is in its comment.
 //!
 //! The scenes are those of /tmp/h16/findings/F01: an orthographic camera
 //! looks straight down (`-y`) through a slab `y` in `[0, 1]` of absorbing
@@ -371,5 +373,33 @@ fn voxels_smaller_than_the_step_keep_an_honest_estimate() {
     assert!(
         mean <= 0.1 * mean_u,
         "aligned error {mean:.3e} not 10 times below the unaligned {mean_u:.3e}"
+    );
+}
+
+/// The marched shadow-ray transmittance (`light_transmittance = "march"`)
+/// is cut at the kinks too: the floor made diffuse (albedo 0.5) under a
+/// directional light straight down (irradiance 3) reads `0.5 / pi x 3 x
+/// T^2`, the camera ray and the shadow ray crossing the same slab; with
+/// absorption only both marches are exact to rounding (the first test's
+/// bound, twice: asserted `<= 4e-5`).
+///
+/// Before (`align_kinks = false`): relative error +1.75e-3, the camera
+/// ray's +3.25e-3 and the shadow ray's, whose unaligned steps start at the
+/// other face and so straddle the kinks elsewhere, about -1.5e-3.
+#[test]
+fn marched_shadow_rays_are_cut_at_the_kinks() {
+    let text = scene(GRID, "0.3", "0.0", "light_transmittance = \"march\"").replace(
+        "type = \"emissive\"\nradiance = [0.3, 1, 2]",
+        "type = \"diffuse\"\nalbedo = 0.5",
+    ) + "[[lights]]\ntype = \"directional\"\ndirection = [0.0, -1.0, 0.0]\nirradiance = 3.0\n";
+    assert!(text.contains("albedo = 0.5"), "{text}");
+    let out = render(&text);
+    let t = (-0.3 * GRID_TAU).exp();
+    let want = 0.5 / std::f64::consts::PI * 3.0 * t * t;
+    let rel = channel_errors(&out, [want; 3]);
+    eprintln!("marched shadow rays: relative errors {rel:?}");
+    assert!(
+        rel.iter().all(|e| e.abs() <= 4e-5),
+        "relative errors {rel:?} above 4e-5"
     );
 }

@@ -291,6 +291,27 @@ mod tests {
         }
     }
 
+    /// The kinks along a line are its crossings of the planes through
+    /// sample centres, in order, strictly inside the range.
+    #[test]
+    fn kinks_are_the_planes_through_sample_centres() {
+        let g = VoxelGrid::new([1, 8, 1], vec![0.0, 0.0, 5.0, 0.0, 0.0, 20.0, 0.0, 0.0]).unwrap();
+        let o = Vec3::new(0.5, 1.0, 0.5);
+        let d = Vec3::new(0.0, -1.0, 0.0);
+        let mut k = Vec::new();
+        g.kinks(o, d, 0.0, 1.0, &mut k);
+        assert_eq!(k.len(), 8, "{k:?}");
+        for (j, t) in k.iter().enumerate() {
+            // Plane y = (7 - j + 0.5) / 8 at t = 1 - y.
+            let want = 1.0 - (7.0 - j as f64 + 0.5) / 8.0;
+            assert!((t - want).abs() < 1e-6, "{k:?}");
+        }
+        assert!(k.len() as u64 <= g.max_kinks());
+        k.clear();
+        g.kinks(o, d, 0.1, 0.35, &mut k);
+        assert_eq!(k.len(), 2, "{k:?}");
+    }
+
     #[test]
     fn rejects_bad_data() {
         assert!(VoxelGrid::new([2, 2, 2], vec![0.0; 7]).is_err());
