@@ -129,6 +129,11 @@ pub struct RayMarchSettings {
     /// error estimate's companion only, [`raymarch_error::coarse_settings`];
     /// [`raymarch`], "Pixels"). `false` for every render a user asks for.
     pub offset_edge_leaves: bool,
+    /// Cut each camera-ray medium segment (and marched shadow-ray segment)
+    /// at the kinks of the medium's density before cutting it into equal
+    /// steps (see [`raymarch`], "Steps"); the error estimate's coarse
+    /// companion turns it off.
+    pub align_kinks: bool,
     /// The box around all triangles, point lights and bounded media, which
     /// bounds the march in an unbounded medium; filled in at load by
     /// [`raymarch::resolve`] (`None` for an empty scene).

@@ -4,8 +4,9 @@
 //! No random numbers are used. Each pixel is the mean over an `n x n` grid
 //! of sub-pixel cells (`raymarch.subpixels`), each valued as the section
 //! "Pixels" below says. Along a
-//! camera ray, each medium segment is cut into equal steps no longer than
-//! `raymarch.step`, and the in-scattered and emitted radiance
+//! camera ray, each medium segment is cut at the kinks of the medium's
+//! density and each piece into equal steps no longer than `raymarch.step`
+//! (section "Steps"), and the in-scattered and emitted radiance
 //! `T(t) (sigma_s(t) L_s(t) + sigma_a(t) L_e)` is integrated with the chosen
 //! rule; the camera transmittance `T` is advanced with `exp(-sigma_t h)` per
 //! step (never the lecture's `1 - sigma_t h`, which goes negative):
@@ -33,6 +34,45 @@
 //! would need a sphere of directions at every step), so the scene loader
 //! refuses the marcher for such media (`refuse_scattered_emission` in
 //! `scene::build`) instead of returning the directly seen emission alone.
+//!
+//! ## Steps
+//!
+//! The rules' second order holds where the integrand is smooth inside each
+//! step. Along a ray a trilinear grid is a cubic polynomial only inside one
+//! interpolation cell (between the planes through voxel centres, plus the
+//! clamped half cells at the faces), and a `ramp` is linear only between
+//! its start and end planes, where it is clamped: at those planes the
+//! density's derivative jumps (a kink), and a step that straddles one has a
+//! first-order error whose size and sign depend on where the kink falls in
+//! the step, so halving the step did not steadily reduce the error (hostile
+//! round 16 F01: a 1 x 8 x 1 grid with empty voxels, absorbing only, read
+//! +3.25e-3 at the default step, the error estimate said 2.31e-3, and the
+//! error went -3.65e-3, -1.78e-3, +6.9e-5, -1.4e-5 at steps 0.04 to
+//! 0.005). So with `raymarch.align_kinks` (default true) a medium segment
+//! is first cut at its kinks ([`Medium::kinks`]): for a grid the ray's
+//! crossings of the interpolation-cell planes, from the same walk
+//! (`Dda` in the grid's unit-cube space) as the grid's optical depth, whose
+//! parameter is the world distance, and where the ray enters and leaves
+//! the medium's cube (inside the segment only for a rotated placement:
+//! there the density jumps to 0); for a ramp the crossings of its two
+//! planes (and the cube's, likewise); none for blobs, noise, constant
+//! densities and homogeneous media (noise clamped at 0 kinks where it
+//! crosses 0; those kinks are not found). Cuts closer than `step / 1024`
+//! ([`KINK_MERGE`]) to the previous one or to the segment's end are
+//! dropped (such a kink costs at most `1024^-2` of a straddled kink's
+//! error). Each piece then gets its own `ceil(len / step)` equal steps (at
+//! least 1) from the ray's step budget, and the sub-steps of thick steps
+//! (below) stay inside each step. A piecewise-linear density is then
+//! marched exactly by the midpoint and trapezoid rules where only
+//! absorption matters (F01's case: relative error 3e-8), and with
+//! emission or in-scattering the error falls like `step^2` in the step
+//! actually taken (`tests/raymarch_kinks.rs`). The cost is up to one step
+//! more per kink: a grid finer than the step gets one step per
+//! interpolation cell crossed (smoke at 64 x 64: docs/BENCHMARKS.md). The
+//! same cuts are made in the marched shadow-ray transmittance
+//! (`light_transmittance = "march"`). The error estimate's coarse
+//! companion marches unaligned ([`super::raymarch_error`], "Why it is
+//! honest").
 //!
 //! ## Pixels
 //!
@@ -118,10 +158,14 @@
 //!   - the transmittance left for the environment seen through the rest is
 //!     `T(t_B)` where `sigma_t = 0` and exactly 0 elsewhere.
 //! - A camera ray takes at most [`RayMarchSettings::max_steps`] steps (plus
-//!   one per medium segment, at most 256 segments). [`resolve`] refuses at
-//!   load a step so small that a ray across `B` and its tail would need more
-//!   (`3 D / step > max_steps`, `D` the diagonal of `B` and the camera
-//!   position); since a ray's medium segments lie on one line inside `B`, the
+//!   one per medium segment, at most 256 segments: once the budget is spent,
+//!   the rest of a segment, kinks and all, is one step). [`resolve`] refuses
+//!   at load a step so small that a ray across `B` and its tail would need
+//!   more (`3 D / step + K > max_steps`, `D` the diagonal of `B` and the
+//!   camera position, `K` the most kinks a line can cross in the scene's
+//!   media with `align_kinks`: `nx + ny + nz + 2` per grid, 4 per ramp, since
+//!   a line's pieces take at most its length over the step plus one step
+//!   each); since a ray's medium segments lie on one line inside `B`, the
 //!   cap does not lengthen the steps of a render it accepted (except for an
 //!   orthographic camera's ray origins, up to half its view width away).
 //! - The camera transmittance cut-off (`cutoff_transmittance`, which may be
@@ -183,7 +227,9 @@ use std::f32::consts::PI;
 /// within [`RayMarchSettings::max_steps`]: a step that is not a finite
 /// positive number, or one so small that a ray across the scene bounds and
 /// its tail would need more steps (`3 D / step`, `D` the diagonal of the
-/// bounds and the camera position). Errors name the key and the value.
+/// bounds and the camera position, plus, with [`RayMarchSettings::align_kinks`],
+/// the most kinks a line can cross in the scene's media). Errors name the
+/// key and the value.
 ///
 /// The step is checked only when the ray marcher is the integrator
 /// (`step_key`: the step's name as the user gave it, `raymarch.step` or
@@ -223,7 +269,15 @@ pub fn resolve(
     let diag = bounds.map_or(0.0, |(lo, hi)| {
         (hi.max(camera_position) - lo.min(camera_position)).length() as f64
     });
-    let needed = 3.0 * diag / rm.step as f64;
+    // Aligned to the kinks, a line's steps are at most its length over the
+    // step plus one per piece: one more per kink along it (module docs,
+    // "Steps"), at most `max_kinks` per medium.
+    let kinks: u64 = if rm.align_kinks {
+        media.iter().map(Medium::max_kinks).sum()
+    } else {
+        0
+    };
+    let needed = 3.0 * diag / rm.step as f64 + kinks as f64;
     if used && needed > rm.max_steps as f64 {
         return Err(KeyError::new(
             key,
@@ -231,7 +285,14 @@ pub fn resolve(
             format!(
                 "too small for the scene: a camera ray across its bounds and the camera \
                  (diagonal {diag:.4}) and the tail beyond them would take {needed:.3e} \
-                 steps, more than raymarch.max_steps = {}",
+                 steps{}, more than raymarch.max_steps = {}",
+                if kinks > 0 {
+                    format!(
+                        " (with one more at each of up to {kinks} kinks of the media's densities)"
+                    )
+                } else {
+                    String::new()
+                },
                 rm.max_steps
             ),
         ));
@@ -755,89 +816,106 @@ fn march_camera_segment(
     } else {
         tail_start(rm, ray, t0)
     };
+    // Pieces between the density's kinks (module docs, "Steps"), each cut
+    // into its own equal steps; one piece where there are none.
+    let mut cuts = Vec::new();
+    if rm.align_kinks && t1.is_finite() {
+        kink_cuts(m, ray, t0, t1, rm.step, &mut cuts);
+    }
     let (t0, t_march) = (t0 as f64, t_march as f64);
-    let length = t_march - t0;
-    let n = budget.take(((length / rm.step as f64).ceil() as u64).max(1));
-    let h = length / n as f64;
-    counters.march_steps += n;
     let mut cached: Option<(Rgb, Rgb)> = None;
     let mut cut = false;
     let cutoff = rm.cutoff_transmittance as f64;
     let max_depth = rm.max_step_depth as f64;
-    'steps: for i in 0..n {
-        let a0 = t0 + i as f64 * h;
-        let b0 = if i + 1 < n {
-            t0 + (i + 1) as f64 * h
-        } else {
-            t_march
-        };
-        // Sub-steps of an optically thick step (module docs), chosen one at
-        // a time, each by the extinction at its own middle in the channels
-        // not yet cut off: a dense channel stops shortening the sub-steps
-        // once it is cut off (round 11: a channel of 1e7 cut every step into
-        // 2e6 sub-steps, took the ray's whole budget and left the later
-        // segments black), and empty space next to a dense voxel is not cut
-        // by the voxel's extinction (round 13: the step's middle in a voxel
-        // of 1e14 cut the empty start of the step into sub-steps of 1e-15
-        // until the budget was spent). Each sub-step past the first takes
-        // one from the ray's budget; with none left the rest of the step is
-        // one sub-step.
-        let mut a = a0;
-        while a < b0 {
-            let t_now = transmit(tau);
-            let live = |st: DVec3, h: f64| {
-                let d = |s: f64, t: f64| if t > cutoff && t > 0.0 { s * h } else { 0.0 };
-                d(st.x, t_now.x).max(d(st.y, t_now.y)).max(d(st.z, t_now.z))
+    let mut piece_start = t0;
+    'pieces: for k in 0..=cuts.len() {
+        // With the budget spent, the rest of the segment is one piece (one
+        // step): at most one step past `max_steps` per segment, as before.
+        let last_piece = k == cuts.len() || budget.left == 0;
+        let piece_end = if last_piece { t_march } else { cuts[k] };
+        let (pa, length) = (piece_start, piece_end - piece_start);
+        piece_start = piece_end;
+        let n = budget.take(((length / rm.step as f64).ceil() as u64).max(1));
+        let h = length / n as f64;
+        counters.march_steps += n;
+        for i in 0..n {
+            let a0 = pa + i as f64 * h;
+            let b0 = if i + 1 < n {
+                pa + (i + 1) as f64 * h
+            } else {
+                piece_end
             };
-            let mut b = b0;
-            if budget.left > 0 {
-                let depth_of = |h: f64| {
-                    let (sa, ss) = m.sigma_a_s(seg.point_f64(&scene.geometry, a + 0.5 * h));
-                    live((sa + ss).as_dvec3(), h)
+            // Sub-steps of an optically thick step (module docs), chosen one at
+            // a time, each by the extinction at its own middle in the channels
+            // not yet cut off: a dense channel stops shortening the sub-steps
+            // once it is cut off (round 11: a channel of 1e7 cut every step into
+            // 2e6 sub-steps, took the ray's whole budget and left the later
+            // segments black), and empty space next to a dense voxel is not cut
+            // by the voxel's extinction (round 13: the step's middle in a voxel
+            // of 1e14 cut the empty start of the step into sub-steps of 1e-15
+            // until the budget was spent). Each sub-step past the first takes
+            // one from the ray's budget; with none left the rest of the step is
+            // one sub-step.
+            let mut a = a0;
+            while a < b0 {
+                let t_now = transmit(tau);
+                let live = |st: DVec3, h: f64| {
+                    let d = |s: f64, t: f64| if t > cutoff && t > 0.0 { s * h } else { 0.0 };
+                    d(st.x, t_now.x).max(d(st.y, t_now.y)).max(d(st.z, t_now.z))
                 };
-                let h = sub_step_length(b0 - a, max_depth, depth_of);
-                if a + h > a && a + h < b0 {
-                    b = a + h;
-                    budget.left -= 1;
-                    counters.march_steps += 1;
-                }
-            }
-            let hh = b - a;
-            let t_a = transmit(tau);
-            match rm.rule {
-                QuadratureRule::Left => {
-                    let (s, st) = source(a, counters);
-                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
-                    l += thick_or(t_a, s, st, hh, max_depth, t_a * s * hh);
-                    tau += st * hh;
-                }
-                QuadratureRule::Midpoint => {
-                    let (s, st) = source(0.5 * (a + b), counters);
-                    let (s, st) = (s.as_dvec3(), st.as_dvec3());
-                    let rule = transmit(tau + st * (0.5 * hh)) * s * hh;
-                    l += thick_or(t_a, s, st, hh, max_depth, rule);
-                    tau += st * hh;
-                }
-                QuadratureRule::Trapezoid => {
-                    let (sa, sta) = match cached {
-                        Some(c) => c,
-                        None => source(a, counters),
+                let mut b = b0;
+                if budget.left > 0 {
+                    let depth_of = |h: f64| {
+                        let (sa, ss) = m.sigma_a_s(seg.point_f64(&scene.geometry, a + 0.5 * h));
+                        live((sa + ss).as_dvec3(), h)
                     };
-                    let (sb, stb) = source(b, counters);
-                    let (sa, sta, sb, stb) =
-                        (sa.as_dvec3(), sta.as_dvec3(), sb.as_dvec3(), stb.as_dvec3());
-                    let tau_b = tau + (sta + stb) * (0.5 * hh);
-                    let rule = (t_a * sa + transmit(tau_b) * sb) * (0.5 * hh);
-                    l += thick_or(t_a, 0.5 * (sa + sb), 0.5 * (sta + stb), hh, max_depth, rule);
-                    tau = tau_b;
-                    cached = Some((sb.as_vec3(), stb.as_vec3()));
+                    let h = sub_step_length(b0 - a, max_depth, depth_of);
+                    if a + h > a && a + h < b0 {
+                        b = a + h;
+                        budget.left -= 1;
+                        counters.march_steps += 1;
+                    }
                 }
+                let hh = b - a;
+                let t_a = transmit(tau);
+                match rm.rule {
+                    QuadratureRule::Left => {
+                        let (s, st) = source(a, counters);
+                        let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                        l += thick_or(t_a, s, st, hh, max_depth, t_a * s * hh);
+                        tau += st * hh;
+                    }
+                    QuadratureRule::Midpoint => {
+                        let (s, st) = source(0.5 * (a + b), counters);
+                        let (s, st) = (s.as_dvec3(), st.as_dvec3());
+                        let rule = transmit(tau + st * (0.5 * hh)) * s * hh;
+                        l += thick_or(t_a, s, st, hh, max_depth, rule);
+                        tau += st * hh;
+                    }
+                    QuadratureRule::Trapezoid => {
+                        let (sa, sta) = match cached {
+                            Some(c) => c,
+                            None => source(a, counters),
+                        };
+                        let (sb, stb) = source(b, counters);
+                        let (sa, sta, sb, stb) =
+                            (sa.as_dvec3(), sta.as_dvec3(), sb.as_dvec3(), stb.as_dvec3());
+                        let tau_b = tau + (sta + stb) * (0.5 * hh);
+                        let rule = (t_a * sa + transmit(tau_b) * sb) * (0.5 * hh);
+                        l += thick_or(t_a, 0.5 * (sa + sb), 0.5 * (sta + stb), hh, max_depth, rule);
+                        tau = tau_b;
+                        cached = Some((sb.as_vec3(), stb.as_vec3()));
+                    }
+                }
+                if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
+                    cut = true;
+                    break 'pieces;
+                }
+                a = b;
             }
-            if max_component(transmit(tau).as_vec3()) < rm.cutoff_transmittance {
-                cut = true;
-                break 'steps;
-            }
-            a = b;
+        }
+        if last_piece {
+            break;
         }
     }
     if !t1.is_finite() && !cut {
@@ -879,6 +957,36 @@ fn march_camera_segment(
     }
     *tr = transmit(tau).as_vec3();
     l.as_vec3()
+}
+
+/// Cuts closer than `step / KINK_MERGE` to the previous cut (or to an end of
+/// the segment) are dropped: a kink that close to a step's end adds at most
+/// `(1 / KINK_MERGE)^2` of the error of a kink in the step's middle.
+const KINK_MERGE: f64 = 1024.0;
+
+/// The cuts of the segment `[t0, t1]` of `ray` in medium `m` at the kinks
+/// of its density ([`Medium::kinks`]), strictly inside and increasing,
+/// written to `out` (cleared first): those closer than `step / KINK_MERGE`
+/// to the previous cut or to an end are dropped.
+fn kink_cuts(m: &Medium, ray: &Ray, t0: f32, t1: f32, step: f32, out: &mut Vec<f64>) {
+    out.clear();
+    m.kinks(ray, t0, t1, out);
+    if out.is_empty() {
+        return;
+    }
+    if !out.is_sorted() {
+        out.sort_by(f64::total_cmp);
+    }
+    let tol = step as f64 / KINK_MERGE;
+    let (t0, t1) = (t0 as f64, t1 as f64);
+    let mut last = t0;
+    out.retain(|&t| {
+        let keep = t - last >= tol && t1 - t >= tol;
+        if keep {
+            last = t;
+        }
+        keep
+    });
 }
 
 /// Most evaluations of the extinction that choose one sub-step.
@@ -1505,7 +1613,7 @@ fn transmittance(
                 Some((t0, t1)) => exp_neg(if rm.exact_light_transmittance || m.is_homogeneous() {
                     m.optical_depth(ray, t0, t1)
                 } else {
-                    marched_optical_depth(m, ray, t0, t1, rm.step, rm.rule)
+                    marched_optical_depth(m, ray, t0, t1, rm.step, rm.rule, rm.align_kinks)
                 }),
                 None => Rgb::ONE,
             }
@@ -1523,24 +1631,50 @@ fn marched_optical_depth(
     t1: f32,
     step: f32,
     rule: QuadratureRule,
+    align_kinks: bool,
 ) -> Rgb {
     if !t1.is_finite() {
         return m.optical_depth(ray, t0, t1);
     }
-    let n = (((t1 - t0) / step).ceil() as u64).max(1);
-    let h = (t1 - t0) / n as f32;
     let sigma_t = |t: f32| {
         let (a, s) = m.sigma_a_s(ray.at(t));
         a + s
     };
+    let piece = |t0: f32, t1: f32| {
+        let n = (((t1 - t0) / step).ceil() as u64).max(1);
+        let h = (t1 - t0) / n as f32;
+        let mut tau = Rgb::ZERO;
+        for i in 0..n {
+            let a = t0 + i as f32 * h;
+            tau += match rule {
+                QuadratureRule::Left => sigma_t(a) * h,
+                QuadratureRule::Midpoint => sigma_t(a + 0.5 * h) * h,
+                QuadratureRule::Trapezoid => (sigma_t(a) + sigma_t(a + h)) * (0.5 * h),
+            };
+        }
+        tau
+    };
+    let mut cuts = Vec::new();
+    if align_kinks {
+        kink_cuts(m, ray, t0, t1, step, &mut cuts);
+    }
+    if cuts.is_empty() {
+        return piece(t0, t1);
+    }
+    // Each piece between kinks gets its own equal steps (module docs,
+    // "Steps"); the cuts are rounded to `f32` like the ray's other distances
+    // here, and rounding can only merge two of them.
     let mut tau = Rgb::ZERO;
-    for i in 0..n {
-        let a = t0 + i as f32 * h;
-        tau += match rule {
-            QuadratureRule::Left => sigma_t(a) * h,
-            QuadratureRule::Midpoint => sigma_t(a + 0.5 * h) * h,
-            QuadratureRule::Trapezoid => (sigma_t(a) + sigma_t(a + h)) * (0.5 * h),
-        };
+    let mut a = t0;
+    for &c in &cuts {
+        let c = c as f32;
+        if c > a {
+            tau += piece(a, c);
+            a = c;
+        }
+    }
+    if t1 > a {
+        tau += piece(a, t1);
     }
     tau
 }
