@@ -487,6 +487,50 @@ fn a_reference_file_with_a_budget_renders_seed_is_refused() {
     assert_eq!(r.measured, 2 * 2 * 2);
 }
 
+/// A reference file of another path depth than the study's renders is
+/// warned about in the report (hostile round 17 F02: a single-scattering
+/// study against a 64-bounce file read every unbiased configuration biased,
+/// z 343, and the report said nothing of why; before the fix no warning).
+/// The tiny scene has `max_depth = 1`.
+#[test]
+fn a_reference_file_of_another_depth_is_warned_about() {
+    let text = STUDY
+        .replace(
+            "type = \"raymarch\"\nstep = 0.005",
+            "type = \"exr\"\nfile = \"ref.exr\"",
+        )
+        .replace("spp = [4, 16, 64]", "spp = [4]")
+        .replace("repeats = 2", "repeats = 1");
+    let f = setup("depthref", &text);
+    let d = f.parent().unwrap().to_path_buf();
+    let report = |depth: &str| {
+        let mut img = voltrace::film::Image::new(16, 16);
+        img.mean.fill([0.1; 3]);
+        img.samples.fill(64);
+        voltrace::output::write_exr(
+            &d.join("ref.exr"),
+            &img,
+            &voltrace::output::RenderMetadata {
+                seed: 1000,
+                spp: 64,
+                extra: vec![("max_depth".into(), depth.into())],
+                ..voltrace::output::RenderMetadata::default()
+            },
+        )
+        .unwrap();
+        let out = d.join(format!("out-{depth}"));
+        let r = run_quiet(&f, &out);
+        std::fs::read_to_string(r.out.join("report.md")).unwrap()
+    };
+    let same = report("1");
+    assert!(!same.contains("**warning**: reference.file"), "{same}");
+    let deep = report("64");
+    assert!(
+        deep.contains("was rendered with max_depth 64") && deep.contains("take max_depth 1"),
+        "{deep}"
+    );
+}
+
 /// A study's fingerprints cover the files its scene reads (hostile round 5:
 /// they hashed the scene's TOML text alone, so after an edited mesh a rerun
 /// kept the old reference and every row: "0 renders measured").

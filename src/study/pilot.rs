@@ -65,6 +65,7 @@ pub(super) fn pilot_spps(
         && p.key == key
         && p.spp.len() == ladder.len()
     {
+        warn_below_one_spp(study, ci, &c.name, &ladder, p.seconds_per_spp);
         return Ok(p.spp.clone());
     }
     if !measure {
@@ -103,5 +104,28 @@ pub(super) fn pilot_spps(
         message: e.to_string(),
     })?;
     output::write_atomic(&path, &json)?;
+    warn_below_one_spp(study, ci, &c.name, &ladder, per_spp);
     Ok(spps)
+}
+
+/// Warns about time-ladder points shorter than half a sample per pixel,
+/// which render one spp (and take about `per_spp` seconds, not their
+/// budget): two such points measure the same render twice, and the
+/// slope fit sees two points at one spp (hostile round 17 F03: 1e-5 s
+/// took 17 times its budget, silently).
+fn warn_below_one_spp(study: &Study, ci: usize, name: &str, ladder: &[f64], per_spp: f64) {
+    let short: Vec<String> = ladder
+        .iter()
+        .filter(|&&t| (t / per_spp).round() < 1.0)
+        .map(|t| format!("{t}"))
+        .collect();
+    if !short.is_empty() {
+        crate::diag!(
+            "warning: {}: configurations[{ci}] ({name}): budget.time_s point(s) {} s are below \
+             one sample per pixel (its pilot measured {per_spp:.3e} s per spp): each renders 1 \
+             spp and takes about {per_spp:.3e} s",
+            study.file.display(),
+            short.join(", ")
+        );
+    }
 }

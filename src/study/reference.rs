@@ -125,10 +125,48 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
             ),
         });
     }
+    let mut description = describe(study, 0);
+    if let Some(w) = depth_mismatch(study, file, &attrs)? {
+        crate::diag!("warning: {}: {w}", study.file.display());
+        description.push_str(&format!(" (**warning**: {w})"));
+    }
     Ok(Some(Reference {
         image,
-        description: describe(study, 0),
+        description,
         render_time_s: 0.0,
+    }))
+}
+
+/// A warning when the reference file's path depth (`voltrace.max_depth`;
+/// single scattering for a ray-marched file) is not the one the study's
+/// renders take: every configuration is then measured against another
+/// quantity and reads biased, with nothing in the report to say why
+/// (hostile round 17 F02: an unbiased configuration at bias z 343 against a
+/// 64-bounce reference of a single-scattering study). A warning, not an
+/// error: measuring what truncating the depth costs is a study one may
+/// want. Files without the attribute (other renderers) are not checked.
+fn depth_mismatch(study: &Study, file: &str, attrs: &[(String, String)]) -> Result<Option<String>> {
+    let depth_text = |d: Option<u32>| d.map_or("unlimited".to_string(), |n| n.to_string());
+    let theirs = if output::is_ray_marched(attrs) {
+        Some("1".to_string())
+    } else {
+        find(attrs, &attribute("max_depth")).map(str::to_string)
+    };
+    let Some(theirs) = theirs else {
+        return Ok(None);
+    };
+    let ours = depth_text(scene(study)?.settings.max_depth);
+    Ok((theirs != ours).then(|| {
+        format!(
+            "reference.file = \"{file}\" was rendered with max_depth {theirs}{}, but the \
+             study's renders take max_depth {ours}: every configuration is measured against \
+             another quantity and will read biased",
+            if output::is_ray_marched(attrs) {
+                " (ray-marched: single scattering)"
+            } else {
+                " (its voltrace.max_depth)"
+            }
+        )
     }))
 }
 
