@@ -114,9 +114,8 @@ pub(super) fn pilot_spps(
 /// slope fit sees two points at one spp (hostile round 17 F03: 1e-5 s
 /// took 17 times its budget, silently).
 fn warn_below_one_spp(study: &Study, ci: usize, name: &str, ladder: &[f64], per_spp: f64) {
-    let short: Vec<String> = ladder
+    let short: Vec<String> = below_one_spp(ladder, per_spp)
         .iter()
-        .filter(|&&t| (t / per_spp).round() < 1.0)
         .map(|t| format!("{t}"))
         .collect();
     if !short.is_empty() {
@@ -127,5 +126,29 @@ fn warn_below_one_spp(study: &Study, ci: usize, name: &str, ladder: &[f64], per_
             study.file.display(),
             short.join(", ")
         );
+    }
+}
+
+/// The time-ladder points that round to less than one spp at `per_spp`
+/// seconds per spp (they render one: [`warn_below_one_spp`]).
+fn below_one_spp(ladder: &[f64], per_spp: f64) -> Vec<f64> {
+    ladder
+        .iter()
+        .copied()
+        .filter(|&t| (t / per_spp).round() < 1.0)
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::below_one_spp;
+
+    /// Hostile round 17 F03: at 1.7e-4 s per spp a 1e-5 s point renders one
+    /// spp (17 times its budget) and was not reported; 2e-4 s rounds to one
+    /// spp legitimately.
+    #[test]
+    fn points_below_one_spp_are_found() {
+        assert_eq!(below_one_spp(&[1e-5, 2e-4, 0.01], 1.7e-4), vec![1e-5]);
+        assert!(below_one_spp(&[0.5, 1.0], 0.01).is_empty());
     }
 }
