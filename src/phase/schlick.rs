@@ -173,8 +173,15 @@ impl Schlick {
 
     /// Mean cosine `1/k - (1 - k^2)/(2 k^2) ln((1 + k)/(1 - k))` (series for
     /// small k).
+    /// Near `|k| = 1` the closed form is taken from the kept `1 -+ k` (the
+    /// f32 `k` may be +-1 there, where `(1 - k^2) ln(...)` is 0 x inf).
     pub fn mean_cosine(&self) -> f32 {
-        schlick_mean_cosine(self.k as f64) as f32
+        if self.k.abs() < 0.5 {
+            return schlick_mean_cosine(self.k as f64) as f32;
+        }
+        let (a, b) = (self.a as f64, self.b as f64);
+        let k = if self.k > 0.0 { 1.0 - a } else { b - 1.0 };
+        (1.0 / k - a * b / (2.0 * k * k) * (b / a).ln()) as f32
     }
 }
 
@@ -214,6 +221,11 @@ mod tests {
             s.a
         );
         assert!(Schlick::from_g(1.0).is_err());
+        // Its mean cosine, from the kept 1 -+ k (the f32 k is 1: NaN before).
+        let m = s.mean_cosine();
+        assert!(m.is_finite() && m > 0.99 && m <= 1.0, "{m}");
+        let n = Schlick::from_g(-g).unwrap().mean_cosine();
+        assert_eq!(n, -m);
     }
 
     #[test]
