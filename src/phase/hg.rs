@@ -53,6 +53,11 @@
 
 use super::{Cosine, CosineSample, INV_4PI, ParamError, check_open_unit_f64};
 
+/// Smallest `1 - |g|` a Henyey-Greenstein lobe accepts (see
+/// [`HenyeyGreenstein::new`]): its peak density is then about 2e18 per
+/// steradian, whose square is within f32's range.
+pub const MIN_ONE_MINUS_G: f64 = 1e-9;
+
 /// Henyey-Greenstein phase function with mean cosine `g` in (-1, 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HenyeyGreenstein {
@@ -68,8 +73,28 @@ impl HenyeyGreenstein {
     /// clamps) unless `g` is finite with `|g| < 1`.
     /// `g` is taken in f64 (an f32 converts exactly): `1 - g` and `1 + g` are
     /// kept to f32's relative precision however close `g` is to +-1.
+    ///
+    /// `1 - |g|` must be at least [`MIN_ONE_MINUS_G`]: closer to +-1 the
+    /// peak density `~ 2 / (1 - |g|)^2` per steradian, squared in the power
+    /// heuristic, overflows f32 (before 2026-12-25 every g within 3e-8 of +-1
+    /// rounded to +-1 in f32 and was refused anyway).
     pub fn new(g: impl Into<f64>) -> Result<Self, ParamError> {
-        check_open_unit_f64("g", g.into()).map(|u| Self {
+        let g: f64 = g.into();
+        let u = check_open_unit_f64("g", g)?;
+        if (1.0 - g.abs()) < MIN_ONE_MINUS_G {
+            return Err(ParamError {
+                component: None,
+                name: "g",
+                value: g.to_string(),
+                problem: format!(
+                    "too close to +-1: 1 - |g| = {:.3e} is below {MIN_ONE_MINUS_G:e}, where the \
+                     lobe's peak density (about 2 / (1 - |g|)^2 per steradian) overflows the \
+                     renderer's f32 arithmetic; such a lobe is a delta but in name",
+                    1.0 - g.abs()
+                ),
+            });
+        }
+        Ok(Self {
             g: u.x,
             a: u.one_minus,
             b: u.one_plus,

@@ -315,6 +315,8 @@ mod tests {
         let schlick = |k: f64, mu: f64| {
             (1.0 - k) * (1.0 + k) / (4.0 * std::f64::consts::PI * (1.0 - k * mu).powi(2))
         };
+        let e = build(r#"phase = { type = "hg", g = 0.9999999999 }"#).unwrap_err();
+        assert!(e.contains("g = 0.9999999999: too close to +-1"), "{e}");
         for x in [0.9999999f64, -0.9999999, 0.99999999, -0.99999999, 0.99999] {
             for mu in [-0.75f64, 0.3, 0.999] {
                 let c = Cosine::from_mu(mu as f32);
