@@ -352,7 +352,7 @@ fn the_companion_coarsens_the_sub_pixel_grid() {
     let (companion, _) = voltrace::integrator::raymarch_error::companion(&scene, 8, 8);
     let coarse = dedupe_raymarch(&with_raymarch(
         &text,
-        "subpixels = 1\nstep = 0.2\nmax_step_depth = 0.2\nerror_estimate = false",
+        "subpixels = 1\nstep = 0.2\nmax_step_depth = 0.4\nerror_estimate = false",
     ));
     let (_, by_hand) = render(&coarse, &raymarch());
     assert_eq!(companion, means(&by_hand.image));

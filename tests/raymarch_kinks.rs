@@ -403,3 +403,37 @@ fn marched_shadow_rays_are_cut_at_the_kinks() {
         "relative errors {rel:?} above 4e-5"
     );
 }
+
+/// In an optically thick medium the error is the rule's on the sub-steps of
+/// `max_step_depth` (0.1 here: `1 - h e^(-h/2) / (1 - e^(-h)) = 4.17e-4` for
+/// the midpoint rule), second order in their depth; sub-steps are chosen
+/// within a factor 2 of the longest allowed, so a companion with twice the
+/// depth could take sub-steps as thin as the image's, and the estimate read
+/// 0.22 of the error at `sigma_a = 1e4` (hostile round 18 F02; 0.55 at 3e4,
+/// 0.96 at 3e3). With four times the depth its sub-steps are at least twice
+/// as thick, so its error at least 4 times the image's and `|fine - coarse|
+/// >= 3 x` the error. The camera sits inside the F01 grid, looking down
+/// through emission of 2 per unit `sigma_a` into an opaque depth: `L = 2`.
+#[test]
+fn the_estimate_covers_thick_sub_steps() {
+    for sigma_a in ["3000.0", "10000.0", "30000.0"] {
+        let text = scene(GRID, sigma_a, "2.0", "step = 0.05\nmax_steps = 1000000")
+            .replace("from = [0.0, 3.0, 0.0]", "from = [0.0, 0.6, 0.0]")
+            .replace("width = 2.0\n", "width = 2.0\nmedium = \"g\"\n");
+        assert!(text.contains("medium = \"g\""), "{text}");
+        let out = render(&text);
+        let (mean, max, _) = true_error(&out, [2.0; 3]);
+        let est = out.raymarch_error.expect("an estimate");
+        eprintln!(
+            "sigma_a {sigma_a}: true {mean:.3e} / {max:.3e}, estimate {:.3e} / {:.3e}",
+            est.mean_relative, est.max_relative
+        );
+        assert!(mean > 1e-4, "the sub-step error is there: {mean:.3e}");
+        assert!(
+            est.mean_relative >= mean && est.max_relative >= max,
+            "sigma_a {sigma_a}: estimate {:.3e} / {:.3e} below the error {mean:.3e} / {max:.3e}",
+            est.mean_relative,
+            est.max_relative
+        );
+    }
+}

@@ -14,7 +14,8 @@
 //! **How.** After the image (the *fine* render, the one kept) a *coarse
 //! companion* of the whole image is rendered with every quadrature coarser at
 //! once: twice the step, unaligned with the density's kinks ("Kinks",
-//! below), a quarter of the environment directions, half the area-light
+//! below), sub-steps of thick steps at least twice as thick (four times
+//! `max_step_depth`, [`coarse_settings`]), a quarter of the environment directions, half the area-light
 //! points per edge (a quarter of the points), half the sub-pixel
 //! grid per axis with the same levels of edge refinement (or, for a grid of
 //! one cell, one level less): leaves twice as large at edges, whose error,
@@ -260,12 +261,16 @@ impl Blind {
 /// environment directions, half the area-light points per edge and half
 /// the sub-pixel grid per axis (each at least 1), the same levels of edge
 /// refinement, or one less (none below 0) for a grid of one cell, so that
-/// the leaves at edges are twice as large either way; everything else as in
-/// `fine`.
+/// the leaves at edges are twice as large either way; four times the
+/// largest optical depth of a sub-step (`max_step_depth`): sub-steps are
+/// chosen within a factor 2 of the longest allowed, so with twice the depth
+/// the companion's could be as thin as the image's, and in a thick grid the
+/// estimate read 0.22 of the error (hostile round 18 F02; with four times,
+/// they are at least twice as thick); everything else as in `fine`.
 pub fn coarse_settings(fine: &RayMarchSettings) -> RayMarchSettings {
     RayMarchSettings {
         step: 2.0 * fine.step,
-        max_step_depth: 2.0 * fine.max_step_depth,
+        max_step_depth: 4.0 * fine.max_step_depth,
         environment_directions: (fine.environment_directions / 4).max(1),
         light_points: (fine.light_points / 2).max(1),
         subpixels: (fine.subpixels / 2).max(1),
