@@ -110,7 +110,14 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     let threads = rayon::current_num_threads();
     // Fail fast: every configuration's scene must build before anything renders.
     for (ci, c) in d.configurations.iter().enumerate() {
-        study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
+        let scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
+        if let Some(w) = marcher_depth_warning(&scene) {
+            crate::diag!(
+                "warning: {}: configurations[{ci}] ({}): {w}",
+                study.file.display(),
+                c.name
+            );
+        }
     }
     let ref_key = study.reference_key();
     let (kind, ladder) = d.budget.ladder();
@@ -633,4 +640,60 @@ fn reference_stage(
         skipped: 0,
         interrupted,
     })
+}
+
+/// A warning for a ray-marched configuration of a study whose renders take
+/// more than one bounce: the marcher computes single scattering whatever
+/// the depth, so against a reference of more bounces it reads biased by
+/// the multiple scattering it leaves out (hostile round 18 F03: bias z 21 in
+/// a fog-box study, with nothing to say why).
+fn marcher_depth_warning(scene: &crate::scene::Scene) -> Option<String> {
+    let s = &scene.settings;
+    (s.integrator == crate::integrator::IntegratorKind::RayMarch && s.max_depth != Some(1)).then(
+        || {
+            format!(
+                "the ray marcher computes single scattering, but the study's renders take max_depth \
+                 {}: against its reference this configuration reads biased by the multiple \
+                 scattering it leaves out (set render.single_scattering = true to compare \
+                 single scattering)",
+                s.max_depth.map_or("unlimited".to_string(), |d| d.to_string())
+            )
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::marcher_depth_warning;
+    use crate::scene::Overrides;
+    use std::path::Path;
+
+    /// A marcher configuration is warned about unless the study's renders
+    /// are single scattering (round 18 F03); volpath never is.
+    #[test]
+    fn a_marcher_configuration_beyond_single_scattering_is_warned_about() {
+        let scene = |render: &str| {
+            let text = format!(
+                "[render]\nwidth = 4\nheight = 4\n{render}\n[camera]\nfrom = [0.0, 0.0, 3.0]\n\
+                 at = [0.0, 0.0, 0.0]\n[materials.lamp]\ntype = \"emissive\"\nradiance = 1.0\n\
+                 [[meshes]]\nshape = {{ type = \"quad\", corner = [-1.0, -1.0, 0.0], \
+                 u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }}\nmaterial = \"lamp\"\n"
+            );
+            crate::scene::build::from_str(
+                &text,
+                Path::new("."),
+                Path::new("t.toml"),
+                &Overrides::default(),
+            )
+            .unwrap()
+        };
+        let w = marcher_depth_warning(&scene(
+            "integrator = \"raymarch\"\nmax_depth = \"unlimited\"",
+        ));
+        assert!(w.is_some_and(|w| w.contains("max_depth unlimited")));
+        assert!(
+            marcher_depth_warning(&scene("integrator = \"raymarch\"\nmax_depth = 1")).is_none()
+        );
+        assert!(marcher_depth_warning(&scene("max_depth = \"unlimited\"")).is_none());
+    }
 }
