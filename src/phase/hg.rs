@@ -87,7 +87,7 @@ impl HenyeyGreenstein {
                 name: "g",
                 value: g.to_string(),
                 problem: format!(
-                    "too close to +-1: 1 - |g| = {:.3e} is below {MIN_ONE_MINUS_G:e}, where the \
+                    "too close to +-1: 1 - |g| = {:e} (in f64) is below {MIN_ONE_MINUS_G:e}, where the \
                      lobe's peak density (about 2 / (1 - |g|)^2 per steradian) overflows the \
                      renderer's f32 arithmetic; such a lobe is a delta but in name",
                     1.0 - g.abs()
