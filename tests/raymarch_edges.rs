@@ -96,7 +96,12 @@ fn monte_carlo(spp: u32) -> Image {
 }
 
 fn marcher(keys: &str) -> voltrace::render::RenderOutput {
-    let text = scene("integrator = \"raymarch\"", keys);
+    marcher_in(RECT, keys)
+}
+
+/// [`marcher`] with the box's projected rectangle `rect`.
+fn marcher_in(rect: [f64; 4], keys: &str) -> voltrace::render::RenderOutput {
+    let text = scene_with("integrator = \"raymarch\"", keys, rect);
     common::render_str(&text, &Overrides::default()).1
 }
 
@@ -142,6 +147,21 @@ fn the_coverage_matches_the_image() {
 
 /// The sum over the pixels `pick` selects of the marcher's own error
 /// estimate `|fine - coarse|` (channel 0), from its coarse companion.
+/// The sum over the pixels `pick` selects of `|fine - reference|`
+/// (channel 0): the measured counterpart of [`estimated`].
+fn measured(fine: &Image, reference: &Image, pick: impl Fn(u32, u32) -> bool) -> f64 {
+    let mut sum = 0.0;
+    for j in 0..N {
+        for i in 0..N {
+            let k = (j * N + i) as usize;
+            if pick(i, j) {
+                sum += (fine.mean[k][0] as f64 - reference.mean[k][0] as f64).abs();
+            }
+        }
+    }
+    sum
+}
+
 fn estimated(text: &str, fine: &Image, pick: impl Fn(u32, u32) -> bool) -> f64 {
     let scene = common::scene_from_str(text, &Overrides::default());
     let (coarse, _) = voltrace::integrator::raymarch_error::companion(&scene, N, N);
@@ -217,15 +237,7 @@ fn the_estimate_covers_the_pixel_integration_error_at_silhouettes() {
     let rm = marcher(keys).image;
     let reference =
         marcher("step = 0.02\nsubpixels = 16\nedge_levels = 6\nerror_estimate = false").image;
-    let mut measured = 0.0;
-    for j in 0..N {
-        for i in 0..N {
-            let k = (j * N + i) as usize;
-            if is_edge(i, j) {
-                measured += (rm.mean[k][0] as f64 - reference.mean[k][0] as f64).abs();
-            }
-        }
-    }
+    let measured = measured(&rm, &reference, is_edge);
     let est = estimated(&text, &rm, is_edge);
     eprintln!("edge pixels: measured {measured:.3e}, estimated {est:.3e}");
     assert!(
@@ -270,26 +282,13 @@ fn the_estimate_sees_edges_on_the_companions_leaf_boundaries() {
     };
     let keys = "step = 0.02";
     let text = scene_with("integrator = \"raymarch\"", keys, rect);
-    let rm = common::render_str(&text, &Overrides::default()).1.image;
-    let reference = common::render_str(
-        &scene_with(
-            "integrator = \"raymarch\"",
-            "step = 0.02\nsubpixels = 16\nedge_levels = 6\nerror_estimate = false",
-            rect,
-        ),
-        &Overrides::default(),
+    let rm = marcher_in(rect, keys).image;
+    let reference = marcher_in(
+        rect,
+        "step = 0.02\nsubpixels = 16\nedge_levels = 6\nerror_estimate = false",
     )
-    .1
     .image;
-    let mut measured = 0.0;
-    for j in 0..N {
-        for i in 0..N {
-            let k = (j * N + i) as usize;
-            if edge(i, j) {
-                measured += (rm.mean[k][0] as f64 - reference.mean[k][0] as f64).abs();
-            }
-        }
-    }
+    let measured = measured(&rm, &reference, edge);
     let est = estimated(&text, &rm, edge);
     eprintln!("edges on leaf boundaries: measured {measured:.3e}, estimated {est:.3e}");
     assert!(
