@@ -314,7 +314,8 @@ pub fn random_stream(attrs: &[(String, String)]) -> Option<RandomStream> {
 /// Why `img` (read from an EXR with header attributes `attrs`) cannot be
 /// measured, if it cannot: the metrics need finite pixels and finite
 /// variances (a NaN or infinite one makes them NaN: name the pixel instead;
-/// hostile round 15 F08: `variance.R = inf` read bias^2 = NaN), and every
+/// hostile round 15 F08: `variance.R = inf` read bias^2 = NaN) that are not
+/// negative (a variance layer that is not one), and every
 /// pixel rendered: an image with a `samples` layer and pixels without a
 /// sample (an interrupted render's unfinished tiles) would count those as
 /// measured zeros (hostile round 5: z = 48 against the complete render of
@@ -348,6 +349,15 @@ pub fn check_measurable(
         return Err(format!(
             "the variance of pixel ({x}, {y}) is {:?}: the metrics need finite variances (an \
              infinite one, where a render's values overflowed, is an error bar of no use)",
+            img.variance[i]
+        ));
+    }
+    if let Some(i) = img.variance.iter().position(|p| p.iter().any(|&v| v < 0.0)) {
+        let (x, y) = at(i);
+        return Err(format!(
+            "the variance of pixel ({x}, {y}) is {:?}: a variance is never negative (the \
+             metrics subtract it as the image's own noise, so a negative one would inflate \
+             the error); this file's variance layer is not a variance",
             img.variance[i]
         ));
     }
@@ -457,6 +467,15 @@ mod tests {
             e.contains("variance of pixel (2, 1)") && e.contains("inf"),
             "{e}"
         );
+        // A negative variance (an input's variance layer that is not one).
+        im.variance[6] = [0.0, 0.0, -1e-6];
+        let e = check_measurable(&im, &[]).unwrap_err();
+        assert!(
+            e.contains("variance of pixel (2, 1)") && e.contains("never negative"),
+            "{e}"
+        );
+        im.variance[6] = [-0.0, 0.0, 0.0];
+        assert_eq!(check_measurable(&im, &[]), Ok(()));
         im.variance[6] = [0.0; 3];
         im.mean[7] = [f32::NAN, 0.0, 0.0];
         let e = check_measurable(&im, &[]).unwrap_err();
