@@ -427,6 +427,16 @@ pub fn settings(desc: &SceneDesc, ov: &Overrides) -> Result<RenderSettings, KeyE
     {
         return Err(KeyError::new("render.time_limit", t, "must be > 0 seconds"));
     }
+    // The ray marcher computes single scattering whatever the file says
+    // (a depth from a flag other than 1 is refused in `flags::check`; one
+    // from the file is warned about in `lint`): say so in the settings, so
+    // that the EXR's `voltrace.max_depth` is what was rendered (hostile
+    // round 19 F02: a file's `max_depth = 0` labelled a depth-1 image).
+    let max_depth = if integrator == IntegratorKind::RayMarch && ov.max_depth.is_none() {
+        Some(1)
+    } else {
+        max_depth
+    };
     Ok(RenderSettings {
         width,
         height,

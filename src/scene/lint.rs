@@ -6,7 +6,7 @@
 //! `warning:` line.
 
 use super::Scene;
-use super::desc::{LightDesc, MaterialDesc, SceneDesc};
+use super::desc::{DepthDesc, LightDesc, MaterialDesc, SceneDesc};
 use crate::error::KeyError;
 use crate::light::Light;
 use crate::material::Material;
@@ -32,6 +32,7 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
              area, no emitting medium): the image will be black",
         ));
     }
+    marched_depth(desc, scene, &mut out);
     zero_area_lamps(desc, scene, &mut out);
     unused_media(desc, &mut out);
     dense_media_at_coarse_surfaces(scene, &mut out);
@@ -39,6 +40,29 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
         out.push(w);
     }
     out
+}
+
+/// A file's `max_depth` other than 1 in a ray-marched render: the marcher
+/// computes single scattering, whatever the depth (hostile round 19 F02:
+/// `max_depth = 0` with `--integrator raymarch` gave a depth-1 image without
+/// a word). A flag's depth other than 1 is refused instead (`flags::check`),
+/// and `single_scattering = true` is depth 1.
+fn marched_depth(desc: &SceneDesc, scene: &Scene, out: &mut Vec<KeyError>) {
+    if scene.settings.integrator != crate::integrator::IntegratorKind::RayMarch {
+        return;
+    }
+    let shown = match &desc.render.max_depth {
+        Some(DepthDesc::Count(1)) | None => return,
+        Some(DepthDesc::Count(n)) => n.to_string(),
+        Some(DepthDesc::Word(_)) => "\"unlimited\"".to_string(),
+    };
+    out.push(KeyError::new(
+        "render.max_depth",
+        shown,
+        "is not used: the ray marcher computes single scattering (max depth 1), and the \
+         image and its `voltrace.max_depth` are of depth 1; use --integrator volpath for \
+         this depth",
+    ));
 }
 
 fn is_zero(c: &super::desc::ColorDesc) -> bool {
@@ -342,6 +366,65 @@ interior = "m"
         assert!(empty.contains("density_scale = 0.0"));
         let w = warnings(&empty);
         assert!(w.iter().any(|w| w.contains("emits nothing")), "{w:?}");
+    }
+
+    /// Hostile round 19 F02: a ray-marched render of a file with
+    /// `max_depth = 0` (or unlimited) was single scattering, labelled with
+    /// the file's depth, without a word. Now it is labelled depth 1 and the
+    /// file's depth is warned about, with or without `--integrator`.
+    #[test]
+    fn a_ray_marched_render_says_it_is_single_scattering() {
+        let scene = |render: &str| {
+            format!(
+                "[render]\nwidth = 4\nheight = 4\n{render}\n[camera]\nfrom = [0.0, 0.0, 3.0]\n\
+                 at = [0.0, 0.0, 0.0]\n[materials.lamp]\ntype = \"emissive\"\nradiance = 1.0\n\
+                 [[meshes]]\nshape = {{ type = \"quad\", corner = [-1.0, -1.0, 0.0], \
+                 u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }}\nmaterial = \"lamp\"\n"
+            )
+        };
+        let marched = Overrides {
+            integrator: Some("raymarch".into()),
+            ..Overrides::default()
+        };
+        let build = |text: &str, ov: &Overrides| {
+            build::from_str(text, Path::new("."), Path::new("t.toml"), ov).unwrap()
+        };
+        for (depth, shown) in [
+            ("max_depth = 0", "0"),
+            ("max_depth = \"unlimited\"", "\"unlimited\""),
+        ] {
+            for (text, ov) in [
+                (scene(depth), &marched),
+                (
+                    scene(&format!("{depth}\nintegrator = \"raymarch\"")),
+                    &Overrides::default(),
+                ),
+            ] {
+                let s = build(&text, ov);
+                assert_eq!(s.settings.max_depth, Some(1), "{text}");
+                assert!(
+                    s.warnings
+                        .iter()
+                        .any(|w| w.contains(&format!("render.max_depth = {shown}"))
+                            && w.contains("single scattering")),
+                    "{:?}",
+                    s.warnings
+                );
+            }
+            // volpath keeps the file's depth, without a warning.
+            let s = build(&scene(depth), &Overrides::default());
+            assert_ne!(s.settings.max_depth, Some(1));
+            assert!(!s.warnings.iter().any(|w| w.contains("render.max_depth")));
+        }
+        for text in [scene("max_depth = 1"), scene("")] {
+            let s = build(&text, &marched);
+            assert_eq!(s.settings.max_depth, Some(1));
+            assert!(
+                !s.warnings.iter().any(|w| w.contains("render.max_depth")),
+                "{:?}",
+                s.warnings
+            );
+        }
     }
 
     #[test]

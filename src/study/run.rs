@@ -109,9 +109,13 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
     let bar = Bar::new(quiet);
     let threads = rayon::current_num_threads();
     // Fail fast: every configuration's scene must build before anything renders.
+    let mut renders_depth = None;
     for (ci, c) in d.configurations.iter().enumerate() {
         let scene = study.scene(&c.estimators(), &format!("configurations[{ci}]"))?;
-        if let Some(w) = marcher_depth_warning(&scene) {
+        if scene.settings.integrator == crate::integrator::IntegratorKind::RayMarch
+            && let Some(w) =
+                marcher_depth_warning(*renders_depth.get_or_insert_with(|| depth_of_renders(study)))
+        {
             crate::diag!(
                 "warning: {}: configurations[{ci}] ({}): {w}",
                 study.file.display(),
@@ -642,58 +646,91 @@ fn reference_stage(
     })
 }
 
+/// The depth the study's renders take (`None`: unlimited): a `volpath`
+/// build's, since a ray-marched scene's settings say depth 1 whatever the
+/// file gives (hostile round 19 F02). `Some(1)` if that build fails (its
+/// error is the configurations' to report).
+fn depth_of_renders(study: &Study) -> Option<u32> {
+    let volpath = crate::study::desc::EstimatorDesc {
+        integrator: Some("volpath".to_string()),
+        ..Default::default()
+    };
+    study
+        .scene(&volpath, "render")
+        .map_or(Some(1), |s| s.settings.max_depth)
+}
+
 /// A warning for a ray-marched configuration of a study whose renders take
-/// more than one bounce: the marcher computes single scattering whatever
-/// the depth, so against a reference of more bounces it reads biased by
-/// the multiple scattering it leaves out (hostile round 18 F03: bias z 21 in
-/// a fog-box study, with nothing to say why).
-fn marcher_depth_warning(scene: &crate::scene::Scene) -> Option<String> {
-    let s = &scene.settings;
-    (s.integrator == crate::integrator::IntegratorKind::RayMarch && s.max_depth != Some(1)).then(
-        || {
-            format!(
-                "the ray marcher computes single scattering, but the study's renders take max_depth \
-                 {}: against its reference this configuration reads biased by the multiple \
-                 scattering it leaves out (set render.single_scattering = true to compare \
-                 single scattering)",
-                s.max_depth.map_or("unlimited".to_string(), |d| d.to_string())
-            )
-        },
-    )
+/// `depth` bounces (`None`: unlimited) where that is not one: the marcher
+/// computes single scattering whatever the depth, so against a reference of
+/// more bounces it reads biased by the multiple scattering it leaves out
+/// (hostile round 18 F03: bias z 21 in a fog-box study, with nothing to say
+/// why).
+fn marcher_depth_warning(depth: Option<u32>) -> Option<String> {
+    (depth != Some(1)).then(|| {
+        format!(
+            "the ray marcher computes single scattering, but the study's renders take max_depth \
+             {}: against its reference this configuration reads biased by the multiple \
+             scattering it leaves out (set render.single_scattering = true to compare \
+             single scattering)",
+            depth.map_or("unlimited".to_string(), |d| d.to_string())
+        )
+    })
 }
 
 #[cfg(test)]
 mod tests {
-    use super::marcher_depth_warning;
-    use crate::scene::Overrides;
+    use super::{depth_of_renders, marcher_depth_warning};
+    use crate::study::plan::Study;
     use std::path::Path;
 
     /// A marcher configuration is warned about unless the study's renders
-    /// are single scattering (round 18 F03); volpath never is.
+    /// are single scattering (round 18 F03), with the depth from the scene
+    /// file, not from the marcher's own settings (depth 1 whatever the file
+    /// says since round 19 F02).
     #[test]
     fn a_marcher_configuration_beyond_single_scattering_is_warned_about() {
-        let scene = |render: &str| {
-            let text = format!(
-                "[render]\nwidth = 4\nheight = 4\n{render}\n[camera]\nfrom = [0.0, 0.0, 3.0]\n\
-                 at = [0.0, 0.0, 0.0]\n[materials.lamp]\ntype = \"emissive\"\nradiance = 1.0\n\
-                 [[meshes]]\nshape = {{ type = \"quad\", corner = [-1.0, -1.0, 0.0], \
-                 u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }}\nmaterial = \"lamp\"\n"
-            );
-            crate::scene::build::from_str(
-                &text,
-                Path::new("."),
-                Path::new("t.toml"),
-                &Overrides::default(),
+        let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/study-unit-tests/marcher-depth");
+        std::fs::create_dir_all(&d).unwrap();
+        let study = |depth: &str, study_render: &str| {
+            std::fs::write(
+                d.join("s.toml"),
+                format!(
+                    "[render]\nwidth = 4\nheight = 4\n{depth}\n[camera]\n\
+                     from = [0.0, 0.0, 3.0]\nat = [0.0, 0.0, 0.0]\n[materials.lamp]\n\
+                     type = \"emissive\"\nradiance = 1.0\n[[meshes]]\nshape = {{ type = \
+                     \"quad\", corner = [-1.0, -1.0, 0.0], u = [2.0, 0.0, 0.0], \
+                     v = [0.0, 2.0, 0.0] }}\nmaterial = \"lamp\"\n"
+                ),
             )
-            .unwrap()
+            .unwrap();
+            let f = d.join("study.toml");
+            std::fs::write(
+                &f,
+                format!(
+                    "title = \"t\"\nscene = \"s.toml\"\n{study_render}\n[reference]\n\
+                     type = \"raymarch\"\nstep = 0.1\n[budget]\nspp = [2]\nrepeats = 1\n\
+                     [[configurations]]\nname = \"m\"\nintegrator = \"raymarch\"\n"
+                ),
+            )
+            .unwrap();
+            let s = Study::load(&f).unwrap();
+            let marched = s
+                .scene(&s.desc.configurations[0].estimators(), "configurations[0]")
+                .unwrap();
+            assert_eq!(marched.settings.max_depth, Some(1));
+            depth_of_renders(&s)
         };
-        let w = marcher_depth_warning(&scene(
-            "integrator = \"raymarch\"\nmax_depth = \"unlimited\"",
-        ));
-        assert!(w.is_some_and(|w| w.contains("max_depth unlimited")));
-        assert!(
-            marcher_depth_warning(&scene("integrator = \"raymarch\"\nmax_depth = 1")).is_none()
+        assert_eq!(study("max_depth = \"unlimited\"", ""), None);
+        assert_eq!(study("max_depth = 5", ""), Some(5));
+        assert_eq!(study("", ""), Some(crate::scene::build::DEFAULT_MAX_DEPTH));
+        assert_eq!(study("max_depth = 1", ""), Some(1));
+        assert_eq!(
+            study("max_depth = 5", "[render]\nsingle_scattering = true"),
+            Some(1)
         );
-        assert!(marcher_depth_warning(&scene("max_depth = \"unlimited\"")).is_none());
+        let w = marcher_depth_warning(None);
+        assert!(w.is_some_and(|w| w.contains("max_depth unlimited")));
+        assert!(marcher_depth_warning(Some(1)).is_none());
     }
 }
