@@ -37,6 +37,14 @@
 //!   the `v_r^2 w''(r)` term removes (in simulation a reference with 20%
 //!   relative noise per pixel gave a mean z of 1.6 without it, -0.2 with
 //!   it). Standard error as for `bias2`;
+//! - **Rounding.** Each standard error above also holds, in quadrature, a
+//!   bound on the f32 rounding of the stored inputs (each mean and variance
+//!   within `u = 2^-24` of its own size, so a term `e^2 - v` is within
+//!   `u (2 |e| (|x| + |r|) + v_x + v_r)`): over pixels whose terms have no
+//!   spread the rounding is all the uncertainty left, and a residue like
+//!   `(0.51 - 0.5)^2 - 1e-4 = -1.9e-10` in f32 read z = -inf, "significantly
+//!   negative" (hostile round 19 F03). Two exact images one ulp apart read a
+//!   z of about 1, not infinity.
 //! - efficiency `1 / (MSE * time)` (Veach's efficiency of a Monte Carlo
 //!   estimator, 1997 thesis, section 2.4: inverse variance per unit cost).
 //!
@@ -157,6 +165,11 @@ fn same_size(a: &Image, b: &Image) -> Result<(), String> {
     Ok(())
 }
 
+/// The unit roundoff of `f32`, `2^-24`: an image's stored values (pixel
+/// means and variances) are each within this relative error of what was
+/// computed ([`metrics`]'s rounding terms).
+const F32_UNIT_ROUNDOFF: f64 = 1.0 / (1u32 << 24) as f64;
+
 /// Fewest pixels from whose spread a standard error is taken: over fewer,
 /// `mean / se` is a Student t with few degrees of freedom and the normal
 /// thresholds of the tests are far too lax (hostile round 9: 16% of unbiased
@@ -252,6 +265,46 @@ pub fn metrics(
             .zip(&reference.mean)
             .map(|(x, r)| (0..3).map(|c| x[c] as f64 - r[c] as f64).sum::<f64>() / 3.0),
     );
+    // The inputs' own rounding to f32 (module docs, "Rounding"): bounds on
+    // each term's error, averaged, added to the standard errors.
+    let u = F32_UNIT_ROUNDOFF;
+    let mean_of = |xs: &mut dyn Iterator<Item = f64>| {
+        let (mut n, mut sum) = (0.0f64, 0.0f64);
+        for x in xs {
+            n += 1.0;
+            sum += x;
+        }
+        if n > 0.0 { sum / n } else { 0.0 }
+    };
+    let bias2_rounding = mean_of(&mut pixels_judged().map(|i| {
+        judged(i)
+            .map(|(e, vx, vr, r)| u * (2.0 * e.abs() * ((e + r).abs() + r.abs()) + vx + vr))
+            .sum::<f64>()
+            / 3.0
+    }));
+    let rel_bias2_rounding = mean_of(&mut pixels_judged().map(|i| {
+        judged(i)
+            .map(|(e, vx, vr, r)| {
+                let (w, w2) = relative_weight(r, eps);
+                let term = u * (2.0 * e.abs() * ((e + r).abs() + r.abs()) + vx + vr);
+                // w's own dependence on r: |w'(r)| u |r| = 2 r^2 w^2 u <= 2 w u.
+                term * w + 2.0 * w * u * (e * e - vx - vr).abs() + 2.0 * u * vr * vr * w2.abs()
+            })
+            .sum::<f64>()
+            / 3.0
+    }));
+    let mean_error_rounding = mean_of(&mut test.mean.iter().zip(&reference.mean).map(|(x, r)| {
+        (0..3)
+            .map(|c| u * ((x[c] as f64).abs() + (r[c] as f64).abs()))
+            .sum::<f64>()
+            / 3.0
+    }));
+    let with_rounding = |se: f64, rounding: f64| {
+        if se.is_nan() { se } else { se.hypot(rounding) }
+    };
+    let bias2_se = with_rounding(bias2_se, bias2_rounding);
+    let rel_bias2_se = with_rounding(rel_bias2_se, rel_bias2_rounding);
+    let mean_error_se = with_rounding(mean_error_se, mean_error_rounding);
     let mse = se2 / n;
     let pixels = test.len() as f64;
     let vr_mean = |i: usize| {
@@ -786,12 +839,40 @@ mod tests {
         assert!((m.max_abs_error - 0.5).abs() < 1e-12);
         let rel = (0.25 / 1.0 + 0.25 / 4.0 + 0.25 / 9.0) / 3.0;
         assert!((m.rel_mse - rel).abs() < 1e-12);
-        // No variance layers: the whole error is bias, with zero spread.
+        // No variance layers: the whole error is bias, with zero spread
+        // but for the inputs' rounding (about 2^-24 of the values).
         assert!((m.bias2 - 0.25).abs() < 1e-12);
-        assert_eq!(m.bias2_se, 0.0);
-        assert_eq!(m.bias_z(), f64::INFINITY);
+        assert!(m.bias2_se > 0.0 && m.bias2_se < 1e-6, "{}", m.bias2_se);
+        assert!(m.bias_z() > 1e5, "{}", m.bias_z());
         let same = metrics(&r, &r, 0.01, false).unwrap();
         assert_eq!((same.mse, same.rel_mse, same.bias_z()), (0.0, 0.0, 0.0));
+    }
+
+    /// Hostile round 19 F03: terms without spread left the inputs' f32
+    /// rounding as the whole "signal": `(0.51 - 0.5)^2 - 1e-4` in f32 is
+    /// -1.9e-10, which read bias^2 z = -inf. And two exact images one ulp
+    /// apart are not biased at any z.
+    #[test]
+    fn the_inputs_rounding_is_not_a_verdict() {
+        let r = image(8, 8, |_| [0.5; 3]);
+        let mut x = image(8, 8, |_| [0.51; 3]);
+        x.variance.fill([1e-4; 3]);
+        x.samples.fill(16);
+        let m = metrics(&x, &r, 0.01, false).unwrap();
+        assert!(m.bias2 < 0.0 && m.bias2 > -1e-9, "{}", m.bias2);
+        assert!(m.bias_z().is_finite() && m.bias_z().abs() < 1.0, "{m:?}");
+        assert!(
+            m.rel_bias_z().is_finite() && m.rel_bias_z().abs() < 1.0,
+            "{m:?}"
+        );
+        let ulp = image(8, 8, |_| [f32::from_bits(0.5f32.to_bits() + 1); 3]);
+        let m = metrics(&ulp, &r, 0.01, true).unwrap();
+        assert!(m.bias_z().abs() < 1.0, "{m:?}");
+        assert!(m.mean_error_z().abs() < 2.0, "{m:?}");
+        // A real difference between exact images stays a certain one.
+        let far = image(8, 8, |_| [0.5001; 3]);
+        let m = metrics(&far, &r, 0.01, true).unwrap();
+        assert!(m.bias_z() > 100.0 && m.mean_error_z() > 100.0, "{m:?}");
     }
 
     /// A bias of one sign in every pixel, a fifteenth of the per-pixel noise:
