@@ -333,27 +333,74 @@ const IMAGE_TESTS: usize = 21;
 
 #[test]
 fn the_builder_rejects_combinations_it_cannot_weight() {
-    let chromatic = box_scene(&thin_grid("[0.2, 0.5, 1.1]"), "area", 4, "");
+    // Each side is named where it was given: a flag as the flag (no file
+    // line), a file's key with its line (hostile round 19 F01: two flags read
+    // `t.toml: render.nee_mis ... (line 1)` of a file holding neither).
     for (ff, distance, needle) in [
         ("spectral", "transmittance", "spectral tracking"),
-        ("delta", "equiangular", "distance_sampling"),
+        ("delta", "equiangular", "equiangular"),
     ] {
-        let ov = Overrides {
-            free_flight: Some(ff.into()),
-            distance_sampling: Some(distance.into()),
-            nee_mis: Some("null-scattering".into()),
-            ..Default::default()
+        let other_flag = if ff == "spectral" {
+            "--free-flight spectral"
+        } else {
+            "--distance-sampling equiangular"
         };
-        let e = voltrace::scene::build::from_str(
-            &chromatic,
-            &common::scenes_dir(),
-            std::path::Path::new("t.toml"),
-            &ov,
-        )
-        .map(|_| ())
-        .expect_err("must be rejected")
-        .to_string();
-        assert!(e.contains("render.nee_mis") && e.contains(needle), "{e}");
+        let other_key = if ff == "spectral" {
+            "free_flight = \"spectral\""
+        } else {
+            "distance_sampling = \"equiangular\""
+        };
+        // (nee_mis in the file, the other in the file, expected pieces)
+        for (nee_in_file, other_in_file) in
+            [(false, false), (true, false), (false, true), (true, true)]
+        {
+            let mut extra = String::new();
+            if nee_in_file {
+                extra.push_str("nee_mis = \"null-scattering\"\n");
+            }
+            if other_in_file {
+                extra.push_str(&format!(
+                    "free_flight = \"{ff}\"\ndistance_sampling = \"{distance}\"\n"
+                ));
+            }
+            let text = box_scene(&thin_grid("[0.2, 0.5, 1.1]"), "area", 4, &extra);
+            let ov = Overrides {
+                free_flight: (!other_in_file).then(|| ff.into()),
+                distance_sampling: (!other_in_file).then(|| distance.into()),
+                nee_mis: (!nee_in_file).then(|| "null-scattering".into()),
+                ..Default::default()
+            };
+            let e = voltrace::scene::build::from_str(
+                &text,
+                &common::scenes_dir(),
+                std::path::Path::new("t.toml"),
+                &ov,
+            )
+            .map(|_| ())
+            .expect_err("must be rejected")
+            .to_string();
+            let case =
+                format!("nee in file {nee_in_file}, {ff}/{distance} in file {other_in_file}: {e}");
+            assert!(e.contains(needle), "{case}");
+            if nee_in_file {
+                assert!(
+                    e.contains("t.toml") && e.contains("render.nee_mis"),
+                    "{case}"
+                );
+                let line = text.lines().position(|l| l.starts_with("nee_mis")).unwrap() + 1;
+                assert!(e.contains(&format!("(line {line})")), "{case}");
+            } else {
+                assert!(
+                    e.starts_with("--nee-mis null-scattering:") && !e.contains("line"),
+                    "{case}"
+                );
+            }
+            if other_in_file {
+                assert!(e.contains(other_key) && !e.contains(other_flag), "{case}");
+            } else {
+                assert!(e.contains(other_flag), "{case}");
+            }
+        }
     }
     // Grey media take both.
     let grey = box_scene(&thin_grid("0.5"), "area", 4, "");

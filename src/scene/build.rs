@@ -1055,7 +1055,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
     scene.surface_starts = super::offsets::surface_starts(&super::offsets::origin_offsets(&scene));
     check_camera_off_surfaces(&scene)?;
     check_camera_medium(&scene)?;
-    check_null_scattering(&scene)?;
+    check_null_scattering(&scene, ov)?;
     check_unbounded_media(&scene)?;
     Ok(scene)
 }
@@ -1117,7 +1117,7 @@ fn check_unbounded_media(scene: &Scene) -> Result<(), KeyError> {
 /// equiangular distance sampling, for the hero channel's pdf ratios at an
 /// equiangular point of a chromatic heterogeneous medium (they depend on the
 /// null collisions delta tracking would have taken).
-fn check_null_scattering(scene: &Scene) -> Result<(), KeyError> {
+fn check_null_scattering(scene: &Scene, ov: &Overrides) -> Result<(), KeyError> {
     let s = &scene.settings;
     if s.nee_mis != NeeMis::NullScattering {
         return Ok(());
@@ -1130,27 +1130,55 @@ fn check_null_scattering(scene: &Scene) -> Result<(), KeyError> {
         return Ok(());
     };
     let name = &scene.medium_names[i];
+    // Each side named where it was given: a flag as the flag, a file's key
+    // with its line (hostile round 19 F01: two flags were reported as
+    // `render.nee_mis` at line 1 of a file holding neither).
+    let key = if ov.nee_mis.is_some() {
+        "--nee-mis"
+    } else {
+        "render.nee_mis"
+    };
+    let other = |flag: &str, given: bool, file_key: &str, value: &str| {
+        if given {
+            format!("{flag} {value}")
+        } else if key.starts_with("--") {
+            format!("the scene file's render.{file_key} = \"{value}\"")
+        } else {
+            format!("{file_key} = \"{value}\"")
+        }
+    };
     if s.free_flight == FreeFlightEstimator::SpectralTracking {
         return Err(KeyError::new(
-            "render.nee_mis",
+            key,
             "null-scattering",
             format!(
-                "needs free_flight = \"delta\" or \"decomposition\" with the chromatic \
-                 heterogeneous medium {name:?} (spectral tracking's collision probabilities \
-                 depend on the path history, which a shadow ray cannot reproduce)"
+                "cannot be combined with {} in the chromatic heterogeneous medium {name:?} \
+                 (spectral tracking's collision probabilities depend on the path history, \
+                 which a shadow ray cannot reproduce): use free flight \"delta\" or \
+                 \"decomposition\"",
+                other(
+                    "--free-flight",
+                    ov.free_flight.is_some(),
+                    "free_flight",
+                    "spectral"
+                )
             ),
         ));
     }
     if s.distance_sampling != DistanceSampling::Transmittance {
         return Err(KeyError::new(
-            "render.nee_mis",
+            key,
             "null-scattering",
             format!(
-                "cannot be combined with distance_sampling = {:?} in the chromatic \
-                 heterogeneous medium {name:?} (the hero channel's pdf ratios at an \
-                 equiangular point are not defined); use grey media or \
-                 distance_sampling = \"transmittance\"",
-                s.distance_sampling.name()
+                "cannot be combined with {} in the chromatic heterogeneous medium {name:?} \
+                 (the hero channel's pdf ratios at an equiangular point are not defined); use \
+                 grey media or distance sampling \"transmittance\"",
+                other(
+                    "--distance-sampling",
+                    ov.distance_sampling.is_some(),
+                    "distance_sampling",
+                    s.distance_sampling.name()
+                )
             ),
         ));
     }
