@@ -109,18 +109,25 @@ pub fn load_scene(path: Option<&Path>, overrides: &Overrides) -> Result<Scene> {
 
 /// EXR header pairs that describe the scene and its settings (the same for
 /// every part of a render; stored in part files for `voltrace merge`).
+///
+/// The media estimators are named only for `volpath`, the one integrator
+/// that uses them (hostile round 19: a ray-marched EXR said
+/// `voltrace.transmittance = ratio`, which it never used).
 pub fn scene_attributes(scene: &Scene) -> Vec<(String, String)> {
     let s = &scene.settings;
-    vec![
+    let mut pairs = vec![
         ("scene".into(), scene.file.display().to_string()),
         ("integrator".into(), s.integrator.name().into()),
-        ("free_flight".into(), s.free_flight.name().into()),
-        ("transmittance".into(), s.transmittance.name().into()),
-        (
-            "max_depth".into(),
-            s.max_depth.map_or("unlimited".into(), |d| d.to_string()),
-        ),
-    ]
+    ];
+    if s.integrator == crate::integrator::IntegratorKind::VolPath {
+        pairs.push(("free_flight".into(), s.free_flight.name().into()));
+        pairs.push(("transmittance".into(), s.transmittance.name().into()));
+    }
+    pairs.push((
+        "max_depth".into(),
+        s.max_depth.map_or("unlimited".into(), |d| d.to_string()),
+    ));
+    pairs
 }
 
 /// The identity's settings lines on one line for the header, without the
@@ -1318,4 +1325,44 @@ pub fn study_command(opts: &StudyOptions) -> Result<RenderStatus> {
 /// `voltrace compare TEST.exr REFERENCE.exr`.
 pub fn compare_command(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     crate::study::compare(test, reference, error_image)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::scene_attributes;
+    use crate::scene::{Overrides, build};
+    use std::path::Path;
+
+    /// The media estimators are named for volpath only; a ray-marched EXR
+    /// says depth 1 (hostile round 19).
+    #[test]
+    fn the_header_names_only_what_the_integrator_uses() {
+        let text = "[render]\nwidth = 4\nheight = 4\nmax_depth = 0\n[camera]\n\
+                    from = [0.0, 0.0, 3.0]\nat = [0.0, 0.0, 0.0]\n[materials.lamp]\n\
+                    type = \"emissive\"\nradiance = 1.0\n[[meshes]]\nshape = { type = \"quad\", \
+                    corner = [-1.0, -1.0, 0.0], u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }\n\
+                    material = \"lamp\"\n";
+        let attrs = |integrator: &str| {
+            let ov = Overrides {
+                integrator: Some(integrator.into()),
+                ..Overrides::default()
+            };
+            let scene = build::from_str(text, Path::new("."), Path::new("t.toml"), &ov).unwrap();
+            scene_attributes(&scene)
+                .into_iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+        };
+        let v = attrs("volpath");
+        assert!(v.iter().any(|a| a.starts_with("transmittance=")), "{v:?}");
+        assert!(v.iter().any(|a| a.starts_with("free_flight=")), "{v:?}");
+        assert!(v.contains(&"max_depth=0".to_string()), "{v:?}");
+        let m = attrs("raymarch");
+        assert!(
+            !m.iter()
+                .any(|a| a.starts_with("transmittance=") || a.starts_with("free_flight=")),
+            "{m:?}"
+        );
+        assert!(m.contains(&"max_depth=1".to_string()), "{m:?}");
+    }
 }
