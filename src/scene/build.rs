@@ -173,7 +173,7 @@ pub fn from_str(text: &str, dir: &Path, file: &Path, overrides: &Overrides) -> R
         }
     })?;
     scene.file = file.to_path_buf();
-    let lints: Vec<String> = lint::warnings(&desc, &scene)
+    let lints: Vec<String> = lint::warnings(&desc, &scene, overrides)
         .iter()
         .map(|w| with_line(text, w))
         .collect();

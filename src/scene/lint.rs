@@ -19,7 +19,7 @@ use std::collections::BTreeSet;
 const PROBE_RAYS: u32 = 4096;
 
 /// The warnings of a built scene and its description, each naming a key.
-pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
+pub fn warnings(desc: &SceneDesc, scene: &Scene, ov: &super::Overrides) -> Vec<KeyError> {
     let mut out = Vec::new();
     zero_power_lights(desc, &mut out);
     let emitting_media = scene.media.iter().any(|m| emitted_source(m) != Rgb::ZERO);
@@ -32,7 +32,7 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
              area, no emitting medium): the image will be black",
         ));
     }
-    marched_depth(desc, scene, &mut out);
+    marched_depth(desc, scene, ov, &mut out);
     zero_area_lamps(desc, scene, &mut out);
     unused_media(desc, &mut out);
     dense_media_at_coarse_surfaces(scene, &mut out);
@@ -46,9 +46,13 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene) -> Vec<KeyError> {
 /// computes single scattering, whatever the depth (hostile round 19 F02:
 /// `max_depth = 0` with `--integrator raymarch` gave a depth-1 image without
 /// a word). A flag's depth other than 1 is refused instead (`flags::check`),
-/// and `single_scattering = true` is depth 1.
-fn marched_depth(desc: &SceneDesc, scene: &Scene, out: &mut Vec<KeyError>) {
-    if scene.settings.integrator != crate::integrator::IntegratorKind::RayMarch {
+/// `single_scattering = true` is depth 1, and a depth flag overrides the
+/// file's key anyway.
+fn marched_depth(desc: &SceneDesc, scene: &Scene, ov: &super::Overrides, out: &mut Vec<KeyError>) {
+    if scene.settings.integrator != crate::integrator::IntegratorKind::RayMarch
+        || ov.max_depth.is_some()
+        || ov.single_scattering.is_some()
+    {
         return;
     }
     let shown = match &desc.render.max_depth {
@@ -416,6 +420,18 @@ interior = "m"
             assert_ne!(s.settings.max_depth, Some(1));
             assert!(!s.warnings.iter().any(|w| w.contains("render.max_depth")));
         }
+        // A depth flag overrides the file's key whatever the integrator.
+        let single = Overrides {
+            single_scattering: Some(true),
+            ..marched.clone()
+        };
+        let s = build(&scene("max_depth = 0"), &single);
+        assert_eq!(s.settings.max_depth, Some(1));
+        assert!(
+            !s.warnings.iter().any(|w| w.contains("render.max_depth")),
+            "{:?}",
+            s.warnings
+        );
         for text in [scene("max_depth = 1"), scene("")] {
             let s = build(&text, &marched);
             assert_eq!(s.settings.max_depth, Some(1));
