@@ -121,7 +121,14 @@ fn draw(
 
     let root = BitMapBackend::with_buffer(buf, size).into_drawing_area();
     root.fill(&WHITE)?;
-    let root = root.titled(title, ("sans-serif", 26))?;
+    // The largest font up to 26 px at which the title fits the width
+    // (hostile round 19: a long mixture's spec was clipped at both ends).
+    let fits = |px: u32| {
+        root.estimate_text_size(title, &("sans-serif", px).into_text_style(&root))
+            .is_ok_and(|(tw, _)| tw + 24 <= size.0)
+    };
+    let px = (10..=26).rev().find(|&px| fits(px)).unwrap_or(10);
+    let root = root.titled(title, ("sans-serif", px))?;
     let (left, right) = root.split_horizontally(560);
     let curve_style = ShapeStyle::from(&BLUE).stroke_width(2);
     let dot_colour = RED.mix(0.8);
