@@ -94,6 +94,12 @@ pub struct Metrics {
     /// The reference's common part of `rel_bias2_se`: `sqrt(sum_i 2 (mean_c
     /// v_r w(r))^2) / N`, as for `ref_bias2_se`.
     pub ref_rel_bias2_se: f64,
+    /// The bound on `bias2`'s error from the inputs' f32 rounding (module
+    /// docs, "Rounding"; part of `bias2_se`): the whole uncertainty of a
+    /// deterministic image against a noise-free reference.
+    pub bias2_rounding: f64,
+    /// The same bound for `rel_bias2`.
+    pub rel_bias2_rounding: f64,
 }
 
 /// The standard error of the mean of `k` estimates whose standard errors
@@ -106,6 +112,13 @@ pub struct Metrics {
 /// Identical estimates (`identical`: a deterministic configuration's
 /// repeats) are one estimate: the mean of `se`.
 pub fn pooled_se(se: &[f64], common: f64, identical: bool) -> f64 {
+    // A repeat whose error is not judged (fewer than MIN_SPREAD_PIXELS
+    // pixels with a spread) leaves the pool not judged: `NaN.max(0.0)` below
+    // would make it the reference's part alone (hostile round 20 F05: a
+    // 5 x 5 study judged an unbiased configuration "biased" at z 7.4).
+    if se.iter().any(|s| s.is_nan()) {
+        return f64::NAN;
+    }
     let k = se.len() as f64;
     if identical {
         return se.iter().sum::<f64>() / k;
@@ -349,6 +362,8 @@ pub fn metrics(
         ref_mean_error_se,
         ref_bias2_se,
         ref_rel_bias2_se,
+        bias2_rounding,
+        rel_bias2_rounding,
     })
 }
 
@@ -846,6 +861,27 @@ mod tests {
         assert!(m.bias_z() > 1e5, "{}", m.bias_z());
         let same = metrics(&r, &r, 0.01, false).unwrap();
         assert_eq!((same.mse, same.rel_mse, same.bias_z()), (0.0, 0.0, 0.0));
+    }
+
+    /// Hostile round 20 F05: a repeat whose standard error is not judged
+    /// (`NaN`: under 32 pixels with a spread) made the pool the reference's
+    /// part alone, `NaN.max(0.0) = 0`, and an unbiased configuration on a
+    /// 5 x 5 image read z 7.4, "biased". The pool is not judged either.
+    #[test]
+    fn a_pool_with_an_unjudged_repeat_is_not_judged() {
+        assert!(pooled_se(&[f64::NAN], 7e-4, false).is_nan());
+        assert!(pooled_se(&[1e-3, f64::NAN], 7e-4, false).is_nan());
+        assert!(pooled_se(&[f64::NAN, f64::NAN], 0.0, true).is_nan());
+        let se = pooled_se(&[1e-3, 1e-3], 0.0, false);
+        assert!((se - 1e-3 / 2f64.sqrt()).abs() < 1e-15, "{se}");
+        // A 5 x 5 image's metrics: each standard error not judged.
+        let r = image(5, 5, |i| [0.5 + 0.01 * i as f32; 3]);
+        let mut x = image(5, 5, |i| [0.5 + 0.011 * i as f32; 3]);
+        x.variance.fill([1e-6; 3]);
+        x.samples.fill(4);
+        let m = metrics(&x, &r, 0.01, false).unwrap();
+        assert!(m.bias2_se.is_nan() && m.mean_error_se.is_nan(), "{m:?}");
+        assert!(pooled_se(&[m.bias2_se], m.ref_bias2_se, false).is_nan());
     }
 
     /// Hostile round 19 F03: terms without spread left the inputs' f32

@@ -128,6 +128,13 @@ pub struct Row {
     /// The reference's own part of `rel_bias2_se`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub ref_rel_bias2_se: f64,
+    /// The inputs' f32 rounding bound in `bias2` (`Metrics::bias2_rounding`;
+    /// `NaN` in rows written before it).
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub bias2_rounding: f64,
+    /// The same bound in `rel_bias2`.
+    #[serde(deserialize_with = "nullable", default = "nan")]
+    pub rel_bias2_rounding: f64,
     /// Efficiency `1 / (mse * wall_s)`.
     #[serde(deserialize_with = "nullable", default = "nan")]
     pub efficiency: f64,
@@ -276,6 +283,9 @@ pub struct Point {
     pub variance_repeats: Option<f64>,
     /// Whether the reference has noise of its own (a variance layer).
     pub reference_noise: bool,
+    /// Mean over repeats of the inputs' f32 rounding bound in `bias2` and
+    /// in `rel_bias2` (`Metrics::bias2_rounding`; `NaN` for older rows).
+    pub rounding: (f64, f64),
 }
 
 impl Point {
@@ -294,15 +304,23 @@ impl Point {
     /// reference's noise is not its bias (hostile round 12: a fine-step
     /// marcher read z = inf, "biased", against a 256-spp reference whose
     /// noise was its whole error).
+    ///
+    /// "Whole error": up to the inputs' f32 rounding, which is the only
+    /// uncertainty left there (hostile round 20 F01: a zero-variance render
+    /// one ulp from an analytic reference read z = inf, "biased", with two
+    /// repeats, and z 0.26 with one).
     pub fn bias_z(&self) -> f64 {
-        self.squared_bias_z(self.bias2)
+        self.squared_bias_z(self.bias2, self.mse, self.rounding.0)
     }
     /// Relative squared-bias z-score, as [`Self::bias_z`].
     pub fn rel_bias_z(&self) -> f64 {
-        self.squared_bias_z(self.rel_bias2)
+        self.squared_bias_z(self.rel_bias2, self.rel_mse, self.rounding.1)
     }
-    fn squared_bias_z(&self, (b2, se): (f64, f64)) -> f64 {
+    fn squared_bias_z(&self, (b2, se): (f64, f64), whole: f64, rounding: f64) -> f64 {
         if self.variance_repeats == Some(0.0) && (!self.reference_noise || b2.is_nan()) {
+            if rounding > 0.0 && rounding.is_finite() && whole.is_finite() {
+                return whole / rounding;
+            }
             return if self.mse > 0.0 { f64::INFINITY } else { 0.0 };
         }
         metrics::z_of(b2, se)
@@ -379,6 +397,7 @@ pub fn points(rows: &[Row], config: &str, repeats: u32) -> Vec<Point> {
                 reference_noise: rs[0].ref_mean_error_se > 0.0 || rs[0].ref_bias2_se > 0.0,
                 lookups_per_path: f(&|r| r.density_lookups as f64 / r.paths.max(1) as f64),
                 variance_repeats: rs[0].point_variance_repeats,
+                rounding: (f(&|r| r.bias2_rounding), f(&|r| r.rel_bias2_rounding)),
             })
         })
         .collect()
@@ -584,6 +603,8 @@ pub(crate) mod tests {
             rel_bias2: 0.0,
             rel_bias2_se: 1e-3,
             ref_rel_bias2_se: 0.0,
+            bias2_rounding: 0.0,
+            rel_bias2_rounding: 0.0,
             efficiency: 1.0 / (mse * spp as f64 * 0.01),
             point_mse: None,
             point_rmse: None,
@@ -636,6 +657,7 @@ pub(crate) mod tests {
             lookups_per_path: 0.0,
             variance_repeats: Some(0.0),
             reference_noise: true,
+            rounding: (f64::NAN, f64::NAN),
         };
         assert!((p.bias_z() - 2.5 / 3.0).abs() < 1e-9, "{}", p.bias_z());
         assert!((p.rel_bias_z() - 0.5).abs() < 1e-9, "{}", p.rel_bias_z());
@@ -645,6 +667,18 @@ pub(crate) mod tests {
         };
         assert_eq!(exact_reference.bias_z(), f64::INFINITY);
         assert_eq!(exact_reference.rel_bias_z(), f64::INFINITY);
+        // With the inputs' rounding known (hostile round 20 F01), the whole
+        // error over it: a difference at the rounding is no bias, one far
+        // above it certainly is.
+        let rounded = |mse: f64| Point {
+            mse,
+            rel_mse: mse,
+            rounding: (3.4e-15, 3.4e-15),
+            ..exact_reference.clone()
+        };
+        assert!(rounded(8.9e-16).bias_z() < 1.0);
+        assert!(rounded(8.9e-16).rel_bias_z() < 1.0);
+        assert!(rounded(1e-8).bias_z() > 1e6);
     }
 
     #[test]

@@ -359,6 +359,8 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
                     rel_bias2: met.rel_bias2,
                     rel_bias2_se: met.rel_bias2_se,
                     ref_rel_bias2_se: met.ref_rel_bias2_se,
+                    bias2_rounding: met.bias2_rounding,
+                    rel_bias2_rounding: met.rel_bias2_rounding,
                     efficiency: 1.0 / (met.mse * m.wall_s),
                     point_mse: None,
                     point_rmse: None,
