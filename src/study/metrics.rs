@@ -577,11 +577,16 @@ impl Reach {
 /// over all points, if its slope is negative and the time is at most
 /// [`MAX_EXTRAPOLATION`] times the largest measured one. `None` otherwise (a
 /// flat or rising curve, or a target far beyond the measured budgets).
+///
+/// An error of exactly 0 (a configuration that equals the reference) is
+/// there: at the first point, or at the first point of error 0 after one
+/// above the target, which has no log to interpolate (hostile round 20 F06:
+/// such a configuration was "not reached").
 pub fn time_to_target(points: &[(f64, f64)], target: f64) -> Option<(f64, Reach)> {
     let p: Vec<(f64, f64)> = points
         .iter()
         .copied()
-        .filter(|(t, e)| *t > 0.0 && *e > 0.0 && t.is_finite() && e.is_finite())
+        .filter(|(t, e)| *t > 0.0 && *e >= 0.0 && t.is_finite() && e.is_finite())
         .collect();
     if p.is_empty() || target.is_nan() || target <= 0.0 {
         return None;
@@ -592,12 +597,17 @@ pub fn time_to_target(points: &[(f64, f64)], target: f64) -> Option<(f64, Reach)
     }
     for w in p.windows(2) {
         let ((t0, e0), (t1, e1)) = (w[0], w[1]);
+        if e0 > target && e1 == 0.0 {
+            return Some((t1, Reach::Measured));
+        }
         if e0 > target && e1 <= target {
             let f = (target.ln() - e0.ln()) / (e1.ln() - e0.ln());
             let t = (t0.ln() + f * (t1.ln() - t0.ln())).exp();
             return Some((t, Reach::Interpolated));
         }
     }
+    // Past the last point the curve is fitted (no error is 0 here: a 0 is
+    // below any target, so it was found above).
     let t_max = p.iter().map(|q| q.0).fold(0.0f64, f64::max);
     match fit(&p) {
         Some((a, b)) if b < 0.0 => {
@@ -1043,5 +1053,16 @@ mod tests {
         assert!(time_to_target(&[(1.0, 0.5), (10.0, 0.5)], 0.1).is_none());
         let flat = [(1.0, 0.5), (1.1, 0.5 * (1.0 + 1e-15)), (0.9, 0.5)];
         assert!(time_to_target(&flat, 0.1).is_none());
+        // An error of exactly 0 is there (hostile round 20 F06: "not
+        // reached"): at the first point, or at the first zero after a point
+        // above the target.
+        assert_eq!(
+            time_to_target(&[(0.5, 0.0), (1.0, 0.0)], 0.01),
+            Some((0.5, Reach::Measured))
+        );
+        assert_eq!(
+            time_to_target(&[(0.5, 0.3), (1.0, 0.0)], 0.01),
+            Some((1.0, Reach::Measured))
+        );
     }
 }

@@ -525,6 +525,10 @@ pub fn aggregate(rows: &mut [Row], configs: &[String], repeats: u32, target: f64
                     .iter()
                     .filter_map(|(_, q)| q.iter().find(|q| q.point == p.point))
                     .map(|q| q.efficiency())
+                    // The best finite one, as the report takes it: an exact
+                    // configuration's infinite efficiency made every other
+                    // one's 0 here and 1.00 there (hostile round 20 F06).
+                    .filter(|e| e.is_finite())
                     .fold(0.0f64, f64::max);
                 r.point_mse = Some(p.mse);
                 r.point_rmse = Some(p.rmse());
