@@ -47,8 +47,12 @@ spec:
       containers:
         - name: merge
           image: voltrace:latest
+          # A time ladder's pilots are measured here: as many threads (and
+          # cpus) as each rows pod, or every point's spp is off by the ratio
+          # (hostile round 20 F07; the rows tasks warn about a mismatch).
           command: ["voltrace", "study", "/data/study.toml", "--out", "/data/out", "--quiet",
-                    "--reference", "--merge"]
+                    "--reference", "--merge", "--threads", "1"]
+          resources: { requests: { cpu: "1" }, limits: { cpu: "1" } }
           volumeMounts: [{ name: data, mountPath: /data }]
       volumes: [{ name: data, persistentVolumeClaim: { claimName: voltrace-data } }]
 ---

@@ -27,6 +27,10 @@ struct Pilot {
     /// Samples per pixel of each point, `round(time / seconds_per_spp)`, at
     /// least 1.
     spp: Vec<u32>,
+    /// Worker threads the pilot rendered with (absent in older files): the
+    /// time per spp holds for tasks of as many threads only.
+    #[serde(default)]
+    threads: Option<usize>,
 }
 
 /// The spp of each point of a time ladder for configuration `ci`: from
@@ -61,19 +65,28 @@ pub(super) fn pilot_spps(
         })?,
         Err(_) => BTreeMap::new(),
     };
+    let threads = rayon::current_num_threads();
     if let Some(p) = all.get(&c.name)
         && p.key == key
         && p.spp.len() == ladder.len()
     {
+        if let Some(w) = thread_mismatch(&c.name, p.threads, threads) {
+            crate::diag!("warning: {}: {w}", study.file.display());
+        }
         warn_below_one_spp(study, ci, &c.name, &ladder, p.seconds_per_spp);
         return Ok(p.spp.clone());
     }
     if !measure {
+        let what = if all.contains_key(&c.name) {
+            "holds only a stale one for it (of another description of the study or ladder)"
+        } else {
+            "has none for it"
+        };
         return Err(Error::File {
             file: study.file.clone(),
             message: format!(
                 "configurations[{ci}] ({}): the spp of a time ladder come from a pilot render \
-                 measured once for all tasks, and {} has none for it: run `voltrace study {} \
+                 measured once for all tasks, and {} {what}: run `voltrace study {} \
                  --reference --merge` (or `--reference`) before the tasks",
                 c.name,
                 path.display(),
@@ -97,6 +110,7 @@ pub(super) fn pilot_spps(
             key,
             seconds_per_spp: per_spp,
             spp: spps.clone(),
+            threads: Some(threads),
         },
     );
     let json = serde_json::to_vec_pretty(&all).map_err(|e| Error::File {
@@ -106,6 +120,24 @@ pub(super) fn pilot_spps(
     output::write_atomic(&path, &json)?;
     warn_below_one_spp(study, ci, &c.name, &ladder, per_spp);
     Ok(spps)
+}
+
+/// A warning when the pilot of configuration `name` was measured with
+/// `pilot` threads and this task renders with `task`: the time per spp, and
+/// so every point's spp, is off by about their ratio (hostile round 20 F07:
+/// a pilot on all cores and rows on one took 1.9-2.9x their budgets on 2
+/// cores, about 32x on a 32-core node, silently).
+fn thread_mismatch(name: &str, pilot: Option<usize>, task: usize) -> Option<String> {
+    let pilot = pilot?;
+    (pilot != task).then(|| {
+        format!(
+            "the pilot of {name} (pilots.json) was measured with {pilot} threads and this task \
+             renders with {task}: its time budgets hold for {pilot} threads, so each point takes \
+             about {:.2}x its budget here; give the pilot stage (`--reference --merge` or \
+             `--reference`) the same --threads as the rows tasks",
+            pilot as f64 / task as f64
+        )
+    })
 }
 
 /// Warns about time-ladder points shorter than half a sample per pixel,
@@ -141,7 +173,21 @@ fn below_one_spp(ladder: &[f64], per_spp: f64) -> Vec<f64> {
 
 #[cfg(test)]
 mod tests {
-    use super::below_one_spp;
+    use super::{below_one_spp, thread_mismatch};
+
+    /// Hostile round 20 F07: a pilot measured on more threads than the
+    /// rows render with is named, with the factor; older pilots without a
+    /// thread count, and equal counts, are not.
+    #[test]
+    fn a_pilot_of_other_threads_is_warned_about() {
+        let w = thread_mismatch("ratio", Some(4), 1).unwrap();
+        assert!(
+            w.contains("4 threads") && w.contains("with 1") && w.contains("4.00x"),
+            "{w}"
+        );
+        assert!(thread_mismatch("ratio", Some(2), 2).is_none());
+        assert!(thread_mismatch("ratio", None, 1).is_none());
+    }
 
     /// Hostile round 17 F03: at 1.7e-4 s per spp a 1e-5 s point renders one
     /// spp (17 times its budget) and was not reported; 2e-4 s rounds to one
