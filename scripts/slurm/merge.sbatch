@@ -16,6 +16,7 @@ set -euo pipefail
 # part-I.npz only: an interrupted attempt's part-I.partial.npz is state for
 # --resume auto, not a part (left by a cancelled duplicate, it overlapped).
 parts=()
+shopt -s nullglob # no parts: an empty list, refused below, not the pattern
 for f in "$1"/part-*.npz; do
   case $f in *.partial.npz) ;; *) parts+=("$f") ;; esac
 done

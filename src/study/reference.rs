@@ -646,11 +646,33 @@ pub(super) fn merge_parts(study: &Study, out: &Path) -> Result<bool> {
             "--reference --merge: {missing}; re-run those tasks (`voltrace study {file} \
              --reference --shard I/N`) and merge again"
         ),
-        Parts::None => format!(
-            "--reference --merge: no reference parts in {}: run `voltrace study {file} \
-             --reference --shard I/N` for every I first",
-            parts_dir(study, out).display()
-        ),
+        Parts::None => {
+            // Interrupted tasks leave their state, not a part (hostile
+            // round 20 F08: the message named neither them nor the tasks).
+            let dir = parts_dir(study, out);
+            let mut partial: Vec<String> = std::fs::read_dir(&dir)
+                .into_iter()
+                .flatten()
+                .flatten()
+                .filter_map(|e| e.file_name().into_string().ok())
+                .filter(|n| n.ends_with(".partial.npz"))
+                .collect();
+            partial.sort();
+            let interrupted = if partial.is_empty() {
+                String::new()
+            } else {
+                format!(
+                    " (only the state of interrupted tasks, {}: re-run those tasks to continue \
+                     them)",
+                    partial.join(", ")
+                )
+            };
+            format!(
+                "--reference --merge: no finished reference parts in {}{interrupted}: run \
+                 `voltrace study {file} --reference --shard I/N` for every I first",
+                dir.display()
+            )
+        }
     };
     Err(Error::File {
         file: study.file.clone(),
