@@ -575,3 +575,40 @@ transmittance = "ratio"
     );
     assert_ne!(again.rows[0].key, first.rows[0].key);
 }
+
+/// A configuration's label is not part of what it measures: a rerun after a
+/// relabel re-measures nothing and writes the new label into every table
+/// (hostile round 20 F04: results.csv and results.json kept the old one,
+/// the report the new one).
+#[test]
+fn a_relabelled_configuration_is_relabelled_in_every_table() {
+    let text = STUDY
+        .replace("spp = [4, 16, 64]", "spp = [4]")
+        .replace("repeats = 2", "repeats = 1");
+    let f = setup("relabel", &text);
+    let out = f.parent().unwrap().join("out");
+    let first = run_quiet(&f, &out);
+    assert_eq!(first.measured, 2);
+    std::fs::write(
+        &f,
+        text.replace(
+            "name = \"ratio\"\n",
+            "name = \"ratio\"\nlabel = \"ratio tracking, relabelled\"\n",
+        ),
+    )
+    .unwrap();
+    let again = run_quiet(&f, &out);
+    assert_eq!((again.measured, again.skipped), (0, 2));
+    let csv = std::fs::read_to_string(out.join("results.csv")).unwrap();
+    let json = std::fs::read_to_string(out.join("results.json")).unwrap();
+    for table in [&csv, &json] {
+        assert!(table.contains("ratio tracking, relabelled"), "{table}");
+    }
+    assert!(
+        again
+            .rows
+            .iter()
+            .filter(|r| r.config == "ratio")
+            .all(|r| r.label == "ratio tracking, relabelled")
+    );
+}

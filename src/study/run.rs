@@ -149,6 +149,15 @@ fn run_in_pool(study: &Study, out: &Path, quiet: bool, stage: Stage) -> Result<S
             })
         })
         .collect();
+    // The label is not part of what is measured (not in the key): the
+    // current file's (hostile round 20 F04: a relabelled configuration kept
+    // its old label in results.csv and results.json, the new one in the
+    // report).
+    for r in &mut rows {
+        if let Some(c) = d.configurations.iter().find(|c| c.name == r.config) {
+            r.label = c.label().to_string();
+        }
+    }
     if rows.len() < n_earlier {
         bar.note(&format!(
             "{} earlier result rows no longer match the study and will be measured again",
