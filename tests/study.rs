@@ -8,6 +8,7 @@
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
+use voltrace::study::plan::Stage;
 use voltrace::study::{RunOptions, StudyRun, run::run};
 
 /// The tiny scene: single scattering in an inline 4 x 8 x 4 density grid (a
@@ -611,4 +612,89 @@ fn a_relabelled_configuration_is_relabelled_in_every_table() {
             .filter(|r| r.config == "ratio")
             .all(|r| r.label == "ratio tracking, relabelled")
     );
+}
+
+/// The study's cached reference carries the header a render writes
+/// (hostile round 20 F03: six `voltrace.*` attributes, so that, reused as
+/// an `exr` reference, it escaped the depth check), whether rendered in
+/// one piece or merged from parts.
+#[test]
+fn the_cached_reference_has_a_renders_header() {
+    let text = STUDY
+        .replace(
+            "type = \"raymarch\"\nstep = 0.005",
+            "type = \"render\"\nspp = 16\nseed = 999",
+        )
+        .replace("spp = [4, 16, 64]", "spp = [4]")
+        .replace("repeats = 2", "repeats = 1");
+    let f = setup("cached-header", &text);
+    let d = f.parent().unwrap().to_path_buf();
+    let attrs = |file: &Path| {
+        let (_, attrs) = voltrace::output::read_exr(file).unwrap();
+        attrs
+            .into_iter()
+            .map(|(k, v)| format!("{k}={v}"))
+            .collect::<Vec<_>>()
+    };
+    let has = |a: &[String], s: &str| a.iter().any(|x| x == s);
+    // One piece.
+    let one = run_quiet(&f, &d.join("one"));
+    assert!(one.measured > 0);
+    let a = attrs(&d.join("one/cache/reference.exr"));
+    for want in [
+        "voltrace.max_depth=1",
+        "voltrace.integrator=volpath",
+        "voltrace.status=complete",
+        "voltrace.f32_overflow_pixels=0",
+        "voltrace.sample_range=0..16",
+    ] {
+        assert!(has(&a, want), "{want} not in {a:?}");
+    }
+    assert!(
+        a.iter().any(|x| x.starts_with("voltrace.scene_hash=")),
+        "{a:?}"
+    );
+    assert!(
+        a.iter()
+            .any(|x| x.starts_with("voltrace.study_reference_key=")),
+        "{a:?}"
+    );
+    // Merged from two parts: the same pixels and attributes.
+    let parts = d.join("parts");
+    let stage = |stage: Stage| {
+        run(
+            &f,
+            &RunOptions {
+                out: Some(parts.clone()),
+                quiet: true,
+                stage,
+                ..RunOptions::default()
+            },
+        )
+        .unwrap_or_else(|e| panic!("{stage:?}: {e}"));
+    };
+    for index in 0..2 {
+        stage(Stage::ReferencePart { index, count: 2 });
+    }
+    stage(Stage::ReferenceMerge);
+    let b = attrs(&parts.join("cache/reference.exr"));
+    for want in [
+        "voltrace.max_depth=1",
+        "voltrace.sample_range=0..16",
+        "voltrace.study_reference_parts=2",
+    ] {
+        assert!(has(&b, want), "{want} not in {b:?}");
+    }
+    // Reused as an `exr` reference of a study of another depth: warned.
+    std::fs::copy(d.join("one/cache/reference.exr"), d.join("ref.exr")).unwrap();
+    let deeper = text
+        .replace(
+            "type = \"render\"\nspp = 16\nseed = 999",
+            "type = \"exr\"\nfile = \"ref.exr\"",
+        )
+        .replace("[metrics]", "[render]\nmax_depth = 3\n\n[metrics]");
+    std::fs::write(&f, deeper).unwrap();
+    let r = run_quiet(&f, &d.join("deeper"));
+    let report = std::fs::read_to_string(r.out.join("report.md")).unwrap();
+    assert!(report.contains("was rendered with max_depth 1"), "{report}");
 }

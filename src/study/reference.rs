@@ -22,11 +22,11 @@
 
 use super::compare::RandomStream;
 use super::desc::{BudgetKind, ReferenceDesc};
-use super::measure::{Bar, pixels_samples, render_measured};
+use super::measure::{Bar, pixels_samples};
 use super::plan::{Study, estimator_text, folder, io, reference_share};
 use crate::error::{Error, Result};
 use crate::film::Image;
-use crate::output::{self, RenderMetadata};
+use crate::output;
 use crate::render::identity::Identity;
 use crate::render::part::{self, Info, Kind};
 use crate::render::{self, Controls, Finish, Job, RenderState};
@@ -275,22 +275,17 @@ fn reference_any(study: &Study, out: &Path, bar: &Bar) -> Result<Reference> {
     let scene = scene(study)?;
     bar.add(pixels_samples(&scene));
     bar.message("reference".into());
-    let m = render_measured(&scene, bar);
+    let r = render::render(&scene, bar);
     let spp = render::samples_per_pixel(&scene);
-    let meta = RenderMetadata {
-        seed: scene.settings.seed,
-        spp,
-        render_time_s: m.wall_s,
-        setup_time_s: scene.setup_time_s,
-        version: env!("CARGO_PKG_VERSION").into(),
-        extra: vec![("study_reference_key".into(), key)],
-    };
+    // The header a render writes (hostile round 20 F03), and the key.
+    let mut meta = crate::app::metadata(&scene, &r);
+    meta.extra.push(("study_reference_key".into(), key));
     std::fs::create_dir_all(out.join("cache")).map_err(io(out))?;
-    output::write_exr(&cached, &m.image, &meta)?;
+    output::write_exr(&cached, &r.image, &meta)?;
     Ok(Reference {
-        image: m.image,
+        image: r.image,
         description: describe(study, spp),
-        render_time_s: m.wall_s,
+        render_time_s: r.render_time_s,
     })
 }
 
@@ -348,9 +343,10 @@ fn ready_any(study: &Study, out: &Path, write: bool) -> Result<Reference> {
 
 /// A merged set of reference parts.
 struct MergedParts {
-    image: Image,
-    seed: u64,
-    spp: u32,
+    /// The merged render.
+    output: render::RenderOutput,
+    /// Its identity (the parts').
+    identity: Identity,
     count: u32,
     render_time_s: f64,
 }
@@ -360,10 +356,10 @@ impl MergedParts {
         Reference {
             description: format!(
                 "{}, rendered in {} parts",
-                describe(study, self.spp),
+                describe(study, self.output.job.spp),
                 self.count
             ),
-            image: self.image,
+            image: self.output.image,
             render_time_s: self.render_time_s,
         }
     }
@@ -376,7 +372,7 @@ enum Parts {
     /// Parts, but no complete set: which are missing.
     Incomplete(String),
     /// A complete set, merged.
-    Complete(MergedParts),
+    Complete(Box<MergedParts>),
 }
 
 /// `I-of-N.npz` as `(I, N)`.
@@ -456,32 +452,35 @@ fn parts(study: &Study, out: &Path) -> Result<Parts> {
                     .unwrap_or(f64::NAN)
             })
             .sum();
-        return Ok(Parts::Complete(MergedParts {
-            image: merged.state.output(Finish::Complete).image,
-            seed: merged.info.identity.seed,
-            spp: merged.state.job.spp,
+        return Ok(Parts::Complete(Box::new(MergedParts {
+            output: merged.state.output(Finish::Complete),
+            identity: merged.info.identity,
             count: n,
             render_time_s,
-        }));
+        })));
     }
     Ok(Parts::Incomplete(missing_text.join("; ")))
 }
 
-/// Writes merged parts as `cache/reference.exr`.
-fn write_merged(study: &Study, out: &Path, m: MergedParts) -> Result<Reference> {
-    let meta = RenderMetadata {
-        seed: m.seed,
-        spp: m.spp,
-        render_time_s: m.render_time_s,
-        setup_time_s: f64::NAN,
-        version: env!("CARGO_PKG_VERSION").into(),
-        extra: vec![
-            ("study_reference_key".into(), study.reference_key()),
-            ("study_reference_parts".into(), m.count.to_string()),
-        ],
-    };
+/// Writes merged parts as `cache/reference.exr`, with the header a render
+/// writes (hostile round 20 F03: six attributes, so that the file reused as
+/// an `exr` reference escaped the depth check, and hid its f32 overflows).
+fn write_merged(study: &Study, out: &Path, m: Box<MergedParts>) -> Result<Reference> {
+    let scene = scene(study)?;
+    let mut meta = crate::app::render_metadata(
+        &crate::app::scene_attributes(&scene),
+        &m.identity,
+        None,
+        f64::NAN,
+        &m.output,
+    );
+    meta.render_time_s = m.render_time_s;
+    meta.extra.extend([
+        ("study_reference_key".into(), study.reference_key()),
+        ("study_reference_parts".into(), m.count.to_string()),
+    ]);
     std::fs::create_dir_all(out.join("cache")).map_err(io(out))?;
-    output::write_exr(&cache_file(out), &m.image, &meta)?;
+    output::write_exr(&cache_file(out), &m.output.image, &meta)?;
     Ok(m.reference(study))
 }
 

@@ -75,6 +75,18 @@ fn reference_noise_warning(rows: &[Row]) -> Option<String> {
     if vr.is_nan() || vr <= 0.0 {
         return None;
     }
+    if vr.is_infinite() {
+        // Not noise: pixels whose variance overflowed f32 (hostile round 20
+        // F02: the warning said 999% and "more samples").
+        return Some(
+            "the reference's variance layer has pixels that overflowed f32 (infinite; \
+             `voltrace.f32_overflow_pixels` in cache/reference.exr): the squared-bias tests \
+             (`bias z`, `rel. bias z`) cannot subtract its noise and are not run, so `biased` \
+             rests on the mean-error test alone; scale the scene's radiance down (more samples \
+             do not help)"
+                .to_string(),
+        );
+    }
     let worst = rows
         .iter()
         .filter(|x| x.mse > 0.0)
@@ -487,5 +499,9 @@ mod tests {
             r.ref_mean_error_se = (0.0405e-3 / pixels).sqrt();
         }
         assert_eq!(reference_noise_warning(&rows), None);
+        // An overflowed reference variance is named as such (round 20 F02).
+        rows[0].ref_mean_error_se = f64::INFINITY;
+        let w = reference_noise_warning(&rows).expect("a warning");
+        assert!(w.contains("overflowed f32") && !w.contains("999"), "{w}");
     }
 }
