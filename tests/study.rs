@@ -431,6 +431,43 @@ fn a_reference_file_of_the_wrong_size_names_reference_file() {
         e.contains("tiny.toml") && e.contains("reference.file") && e.contains("2x2"),
         "{e}"
     );
+    // A crop of a larger render, of the study's size: another camera
+    // window (hostile round 20: accepted without a word).
+    let mut crop = voltrace::film::Image::new(16, 16);
+    crop.mean.fill([0.1; 3]);
+    crop.samples.fill(64);
+    voltrace::output::write_exr(
+        &f.parent().unwrap().join("ref.exr"),
+        &crop,
+        &voltrace::output::RenderMetadata {
+            extra: vec![
+                ("crop".into(), "0,0,16,16".into()),
+                ("image_size".into(), "32,32".into()),
+            ],
+            ..voltrace::output::RenderMetadata::default()
+        },
+    )
+    .unwrap();
+    let e = run_quiet_err(&f, &f.parent().unwrap().join("out-crop"));
+    assert!(
+        e.contains("reference.file") && e.contains("window 0,0,16,16 of a 32x32 render"),
+        "{e}"
+    );
+}
+
+fn run_quiet_err(study: &Path, out: &Path) -> String {
+    match run(
+        study,
+        &RunOptions {
+            out: Some(out.to_path_buf()),
+            threads: Some(1),
+            quiet: true,
+            ..RunOptions::default()
+        },
+    ) {
+        Ok(_) => panic!("the study must be refused"),
+        Err(e) => e.to_string(),
+    }
 }
 
 /// A Monte Carlo reference file rendered with a budget render's seed over

@@ -100,6 +100,21 @@ fn from_file(study: &Study) -> Result<Option<Reference>> {
         file: study.file.clone(),
         message: format!("reference.file = \"{file}\": {m}"),
     })?;
+    // A crop of a larger render is another camera's window, whatever its
+    // size (hostile round 20: accepted without a word).
+    if let Some(size) = find(&attrs, output::attributes::IMAGE_SIZE)
+        && size != format!("{},{}", image.width, image.height)
+    {
+        return Err(Error::File {
+            file: study.file.clone(),
+            message: format!(
+                "reference.file = \"{file}\" is the window {} of a {} render (voltrace.crop, \
+                 voltrace.image_size), not a whole image: merge its crops first (`voltrace merge`)",
+                find(&attrs, output::attributes::CROP).unwrap_or("?"),
+                size.replace(',', "x")
+            ),
+        });
+    }
     // A ray-marched file is deterministic too (see `without_spread`).
     if output::is_ray_marched(&attrs) {
         image.variance.fill([0.0; 3]);
