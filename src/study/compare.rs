@@ -260,7 +260,7 @@ fn read_for_metrics(
     path: &Path,
     what: &str,
     notes: &mut Vec<String>,
-) -> Result<(Image, bool, Option<RandomStream>)> {
+) -> Result<(Image, bool, Option<RandomStream>, Option<View>)> {
     let (mut img, attrs) = output::read_exr(path)?;
     check_measurable(&img, &attrs).map_err(|message| Error::File {
         file: path.to_path_buf(),
@@ -275,7 +275,45 @@ fn read_for_metrics(
         ));
     }
     let stream = (!exact).then(|| random_stream(&attrs)).flatten();
-    Ok((img, exact, stream))
+    let get = |k: &str| attrs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+    let view = get(output::attributes::IMAGE_SIZE).map(|image_size| View {
+        crop: get(output::attributes::CROP).unwrap_or_default(),
+        whole: image_size == format!("{},{}", img.width, img.height),
+        image_size,
+    });
+    Ok((img, exact, stream, view))
+}
+
+/// Which window of which image a voltrace EXR shows (`voltrace.crop`,
+/// `voltrace.image_size`).
+#[derive(Clone, Debug)]
+struct View {
+    crop: String,
+    image_size: String,
+    /// The window is the whole image.
+    whole: bool,
+}
+
+impl View {
+    /// The same window of the same image (the crop's text matters only for
+    /// a partial window).
+    fn same(&self, other: &View) -> bool {
+        self.image_size == other.image_size
+            && self.whole == other.whole
+            && (self.whole || self.crop == other.crop)
+    }
+
+    fn describe(&self) -> String {
+        if self.whole {
+            format!("the whole {} image", self.image_size.replace(',', "x"))
+        } else {
+            format!(
+                "the window {} of a {} image",
+                self.crop,
+                self.image_size.replace(',', "x")
+            )
+        }
+    }
 }
 
 /// The random numbers a Monte Carlo render drew: its master seed and the
@@ -391,8 +429,36 @@ pub fn check_measurable(
 /// writes the error image if asked.
 pub fn compare(test: &Path, reference: &Path, error_image: Option<&Path>) -> Result<()> {
     let mut notes = Vec::new();
-    let (t, t_exact, t_stream) = read_for_metrics(test, "test", &mut notes)?;
-    let (r, _, r_stream) = read_for_metrics(reference, "reference", &mut notes)?;
+    let (t, t_exact, t_stream, t_view) = read_for_metrics(test, "test", &mut notes)?;
+    let (r, _, r_stream, r_view) = read_for_metrics(reference, "reference", &mut notes)?;
+    // Crops of different windows show different parts of the scene
+    // (hostile round 21 F01: two 16 x 16 windows of one render compared
+    // without a word).
+    match (&t_view, &r_view) {
+        (Some(a), Some(b)) if !a.same(b) => {
+            return Err(Error::File {
+                file: test.to_path_buf(),
+                message: format!(
+                    "the test image is {} and the reference ({}) {}: they show different parts \
+                     of the scene; compare crops of the same window, or merge the crops first",
+                    a.describe(),
+                    reference.display(),
+                    b.describe()
+                ),
+            });
+        }
+        (Some(v), None) | (None, Some(v)) if !v.whole => notes.push(format!(
+            "note: the {} image is {}; the other has no voltrace header to say which window it \
+             shows",
+            if t_view.is_some() {
+                "test"
+            } else {
+                "reference"
+            },
+            v.describe()
+        )),
+        _ => {}
+    }
     // Hostile round 16 F02: two renders of one seed over overlapping sample
     // indices share random numbers (the same estimator reads MSE 0).
     if let (Some(a), Some(b)) = (&t_stream, &r_stream)
@@ -498,7 +564,7 @@ mod tests {
             let p = dir.join(format!("cmp-{integrator}.exr"));
             output::write_exr(&p, &img, &meta).unwrap();
             let mut notes = Vec::new();
-            let (read, _, _) = read_for_metrics(&p, "reference", &mut notes).unwrap();
+            let (read, _, _, _) = read_for_metrics(&p, "reference", &mut notes).unwrap();
             assert_eq!(read.variance[1][0] > 0.0, kept, "{integrator}");
             assert_eq!(notes.is_empty(), kept, "{notes:?}");
         }
