@@ -333,7 +333,13 @@ fn bad_study_files_name_the_file_and_key() {
         // named as the study file names it, not as the flag.
         (
             STUDY.replace("transmittance = \"ray-march\"", "transmittance = \"ratio\""),
-            "configurations[1]: march_step 4: is the step of the ray-march transmittance",
+            "configurations[1]: march_step = 4: is the step of the ray-march transmittance",
+        ),
+        // A scene key the study sets is named where it is set (hostile
+        // round 21 F02: blamed on the scene file, which does not hold it).
+        (
+            STUDY.replace("render = { jitter = false }", "render = { jitter = false, rr_depth = -1 }"),
+            "render.rr_depth is set by the study's scene_overrides",
         ),
     ];
     for (i, (text, key)) in cases.iter().enumerate() {

@@ -205,12 +205,56 @@ impl Study {
         };
         crate::scene::build::from_str(&text, folder(&self.scene_file), &self.scene_file, &ov)
             .map_err(|e| {
-                fail(format!(
-                    "{key}: {}",
-                    in_study_terms(without_line(&e.to_string()))
-                ))
+                let message = in_study_terms(without_line(&e.to_string()));
+                // A key the study set names where it was set (hostile round
+                // 21 F02: `render.nee_mis` from `scene_overrides` was blamed
+                // on the scene file, which does not hold it).
+                let mut set_by = Vec::new();
+                let mut medium_keys = toml::Table::new();
+                for (name, keys) in &est.medium_overrides {
+                    let mut medium = toml::Table::new();
+                    medium.insert(name.clone(), toml::Value::Table(keys.clone()));
+                    medium_keys.insert("media".into(), toml::Value::Table(medium));
+                }
+                for (table, what) in [
+                    (&self.desc.scene_overrides, "scene_overrides".to_string()),
+                    (&est.scene_overrides, format!("{key}.scene_overrides")),
+                    (&medium_keys, format!("{key}.medium_overrides")),
+                ] {
+                    for path in key_paths(table, "") {
+                        if message.contains(&format!("{path} ="))
+                            || message.contains(&format!("{path}:"))
+                        {
+                            set_by.push(format!("{path} is set by the study's {what}"));
+                        }
+                    }
+                }
+                let note = if set_by.is_empty() {
+                    String::new()
+                } else {
+                    format!(" ({})", set_by.join("; "))
+                };
+                fail(format!("{key}: {message}{note}"))
             })
     }
+}
+
+/// The dotted paths of the leaf keys of `t` (`render.nee_mis`), under
+/// `prefix`.
+fn key_paths(t: &toml::Table, prefix: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for (k, v) in t {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        match v {
+            toml::Value::Table(inner) => out.extend(key_paths(inner, &path)),
+            _ => out.push(path),
+        }
+    }
+    out
 }
 
 /// `message` without the ` (line N)` the scene builder ends it with: the
@@ -246,7 +290,49 @@ fn in_study_terms(message: &str) -> String {
     ];
     let mut out = message.to_string();
     for (flag, key) in TERMS {
-        out = out.replace(flag, key);
+        // `--free-flight spectral` as the study file says it,
+        // `free_flight = "spectral"` (round 21 F02: `free_flight spectral`).
+        let mut rest = out.as_str();
+        let mut done = String::new();
+        while let Some(i) = rest.find(flag) {
+            done.push_str(&rest[..i]);
+            let after = &rest[i + flag.len()..];
+            let value: String = after
+                .strip_prefix(' ')
+                .map(|v| {
+                    v.chars()
+                        .take_while(|c| !c.is_whitespace() && !matches!(c, ':' | ',' | ')' | ';'))
+                        .collect()
+                })
+                .unwrap_or_default();
+            // Only a flag's value: a number or a name it takes (prose such
+            // as "--step and --rule" keeps its words).
+            let numeric = value.parse::<f64>().is_ok();
+            let name = crate::integrator::IntegratorKind::from_name(&value).is_some()
+                || crate::estimator::FreeFlightEstimator::from_name(&value).is_some()
+                || crate::estimator::TransmittanceEstimator::from_name(
+                    &value,
+                    1.0,
+                    crate::estimator::residual::ResidualControl::Mean,
+                )
+                .is_some()
+                || crate::integrator::QuadratureRule::from_name(&value).is_some()
+                || value == "unlimited";
+            if value.is_empty() || !(numeric || name) {
+                done.push_str(key);
+                rest = after;
+            } else {
+                let quoted = if numeric {
+                    value.clone()
+                } else {
+                    format!("\"{value}\"")
+                };
+                done.push_str(&format!("{key} = {quoted}"));
+                rest = &after[1 + value.len()..];
+            }
+        }
+        done.push_str(rest);
+        out = done;
     }
     out
 }
@@ -453,6 +539,35 @@ pub enum Stage {
 
 #[cfg(test)]
 mod tests {
+
+    /// Flags in scene errors read as the study file's keys, with their
+    /// values where they have one (hostile round 21 F02: "free_flight
+    /// spectral"); prose keeps its words.
+    #[test]
+    fn flags_read_as_study_keys() {
+        use super::in_study_terms;
+        assert_eq!(
+            in_study_terms("cannot be combined with --free-flight spectral in the medium"),
+            "cannot be combined with free_flight = \"spectral\" in the medium"
+        );
+        assert_eq!(
+            in_study_terms(
+                "--march-step 4: is the step; add --transmittance ray-march, or leave out --march-step"
+            ),
+            "march_step = 4: is the step; add transmittance = \"ray-march\", or leave out march_step"
+        );
+        assert_eq!(
+            in_study_terms("`--step` and --rule without the ray marcher"),
+            "`raymarch_step` and raymarch_rule without the ray marcher"
+        );
+        assert_eq!(
+            in_study_terms(
+                "--max-depth unlimited: contradicts --single-scattering (which is --max-depth 1)"
+            ),
+            "render.max_depth = \"unlimited\": contradicts render.single_scattering (which is render.max_depth = 1)"
+        );
+    }
+
     #[test]
     fn scene_errors_lose_the_line_of_the_rebuilt_text() {
         assert_eq!(
