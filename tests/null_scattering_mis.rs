@@ -331,6 +331,19 @@ fn multiple_scattering_matches_direction_only_mis() {
 /// Whole-image comparisons in [`single_scattering_matches_raymarch`].
 const IMAGE_TESTS: usize = 21;
 
+/// The builder's error for scene `text` with `ov`, which it must refuse.
+fn rejected(text: &str, ov: &Overrides) -> String {
+    voltrace::scene::build::from_str(
+        text,
+        &common::scenes_dir(),
+        std::path::Path::new("t.toml"),
+        ov,
+    )
+    .map(|_| ())
+    .expect_err("must be rejected")
+    .to_string()
+}
+
 #[test]
 fn the_builder_rejects_combinations_it_cannot_weight() {
     // Each side is named where it was given: a flag as the flag (no file
@@ -370,15 +383,7 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
                 nee_mis: (!nee_in_file).then(|| "null-scattering".into()),
                 ..Default::default()
             };
-            let e = voltrace::scene::build::from_str(
-                &text,
-                &common::scenes_dir(),
-                std::path::Path::new("t.toml"),
-                &ov,
-            )
-            .map(|_| ())
-            .expect_err("must be rejected")
-            .to_string();
+            let e = rejected(&text, &ov);
             let case =
                 format!("nee in file {nee_in_file}, {ff}/{distance} in file {other_in_file}: {e}");
             assert!(e.contains(needle), "{case}");
@@ -423,15 +428,7 @@ fn the_builder_rejects_combinations_it_cannot_weight() {
             },
         ),
     ] {
-        let e = voltrace::scene::build::from_str(
-            &grey,
-            &common::scenes_dir(),
-            std::path::Path::new("t.toml"),
-            &ov,
-        )
-        .map(|_| ())
-        .expect_err("must be rejected")
-        .to_string();
+        let e = rejected(&grey, &ov);
         assert!(e.contains(key), "{e}");
     }
 }

@@ -98,6 +98,15 @@ transmittance = "ray-march"
 march_step = 4.0
 "#;
 
+/// The tiny study at one budget point (4 spp) and one repeat, with the
+/// reference table's body `reference` in place of the ray marcher's.
+fn one_point(reference: &str) -> String {
+    STUDY
+        .replace("type = \"raymarch\"\nstep = 0.005", reference)
+        .replace("spp = [4, 16, 64]", "spp = [4]")
+        .replace("repeats = 2", "repeats = 1")
+}
+
 fn dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join("study")
@@ -538,13 +547,7 @@ fn a_reference_file_with_a_budget_renders_seed_is_refused() {
 /// The tiny scene has `max_depth = 1`.
 #[test]
 fn a_reference_file_of_another_depth_is_warned_about() {
-    let text = STUDY
-        .replace(
-            "type = \"raymarch\"\nstep = 0.005",
-            "type = \"exr\"\nfile = \"ref.exr\"",
-        )
-        .replace("spp = [4, 16, 64]", "spp = [4]")
-        .replace("repeats = 2", "repeats = 1");
+    let text = one_point("type = \"exr\"\nfile = \"ref.exr\"");
     let f = setup("depthref", &text);
     let d = f.parent().unwrap().to_path_buf();
     let report = |depth: &str| {
@@ -626,9 +629,7 @@ transmittance = "ratio"
 /// the report the new one).
 #[test]
 fn a_relabelled_configuration_is_relabelled_in_every_table() {
-    let text = STUDY
-        .replace("spp = [4, 16, 64]", "spp = [4]")
-        .replace("repeats = 2", "repeats = 1");
+    let text = one_point("type = \"raymarch\"\nstep = 0.005");
     let f = setup("relabel", &text);
     let out = f.parent().unwrap().join("out");
     let first = run_quiet(&f, &out);
@@ -663,13 +664,7 @@ fn a_relabelled_configuration_is_relabelled_in_every_table() {
 /// one piece or merged from parts.
 #[test]
 fn the_cached_reference_has_a_renders_header() {
-    let text = STUDY
-        .replace(
-            "type = \"raymarch\"\nstep = 0.005",
-            "type = \"render\"\nspp = 16\nseed = 999",
-        )
-        .replace("spp = [4, 16, 64]", "spp = [4]")
-        .replace("repeats = 2", "repeats = 1");
+    let text = one_point("type = \"render\"\nspp = 16\nseed = 999");
     let f = setup("cached-header", &text);
     let d = f.parent().unwrap().to_path_buf();
     let attrs = |file: &Path| {
