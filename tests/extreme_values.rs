@@ -638,3 +638,43 @@ radiance = 1.0
     let (mean, _) = common::image_mean_and_se(&out.image, 0);
     assert_eq!(mean, 0.0);
 }
+
+/// A scene smaller than f32 geometry handles is refused (hostile round 22
+/// F04: cornell scaled by 1e-22 read 3.9x too bright with only "non-finite
+/// samples dropped"; by 1e-25 black, "the camera sees nothing"). A scene
+/// of extent 1e-17 builds.
+#[test]
+fn scenes_below_f32_geometry_are_refused() {
+    let scene = |s: f64| {
+        format!(
+            "[render]\nwidth = 4\nheight = 4\n[camera]\nfrom = [0.0, 0.0, {}]\n\
+             at = [0.0, 0.0, 0.0]\n[materials.lamp]\ntype = \"emissive\"\nradiance = 1.0\n\
+             [[meshes]]\nshape = {{ type = \"quad\", corner = [{m}, {m}, 0.0], u = [{t}, 0.0, 0.0], \
+             v = [0.0, {t}, 0.0] }}\nmaterial = \"lamp\"\n",
+            3.0 * s,
+            m = -s,
+            t = 2.0 * s
+        )
+    };
+    let build = |s: f64| {
+        voltrace::scene::build::from_str(
+            &scene(s),
+            std::path::Path::new("."),
+            std::path::Path::new("t.toml"),
+            &voltrace::scene::Overrides::default(),
+        )
+    };
+    for s in [1.0, 1e-17] {
+        assert!(build(s).is_ok(), "scale {s}");
+    }
+    for s in [1e-19, 1e-22, 1e-30] {
+        let e = build(s)
+            .err()
+            .unwrap_or_else(|| panic!("scale {s} accepted"))
+            .to_string();
+        assert!(
+            e.contains("below 1e-18") && e.contains("scale the scene up"),
+            "{e}"
+        );
+    }
+}

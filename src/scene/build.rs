@@ -514,6 +514,36 @@ fn check_raymarch_counts(m: &RayMarchSettings) -> Result<(), KeyError> {
     Ok(())
 }
 
+/// Smallest extent of a scene's geometry (with the camera), scene units:
+/// the watertight triangle test multiplies two coordinates relative to the
+/// ray's origin in f32, whose products leave f32's normal range below
+/// about `1e-19` (hostile round 22 F04: cornell scaled by 1e-22 read 3.9x
+/// too bright with only "non-finite samples dropped", by 1e-25 black with
+/// "the camera sees nothing"; down to 1e-18 it renders the same image).
+pub const MIN_EXTENT: f64 = 1e-18;
+
+/// Refuses geometry (with the camera) that spans less than [`MIN_EXTENT`].
+fn check_scene_extent(scene: &Scene) -> Result<(), KeyError> {
+    let Some((lo, hi)) = scene.geometry.bounds() else {
+        return Ok(());
+    };
+    let eye = scene.camera.position;
+    let (lo, hi) = (lo.min(eye).as_dvec3(), hi.max(eye).as_dvec3());
+    let extent = (hi - lo).length();
+    if extent < MIN_EXTENT {
+        return Err(KeyError::new(
+            "meshes",
+            "",
+            format!(
+                "the geometry and the camera span {extent:.3e} scene units, below {MIN_EXTENT:e}, \
+                 the smallest extent f32 geometry handles (the triangle test multiplies two \
+                 coordinates, which underflow there): scale the scene up"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// March steps against the size of the scene (see [`limits::step`]): the
 /// ray-march transmittance step when that estimator is used, the ray
 /// marcher's step when it is the integrator.
@@ -1053,6 +1083,7 @@ pub fn build(desc: &SceneDesc, dir: &Path, ov: &Overrides) -> Result<Scene, KeyE
             .collect(),
     };
     scene.surface_starts = super::offsets::surface_starts(&super::offsets::origin_offsets(&scene));
+    check_scene_extent(&scene)?;
     check_camera_off_surfaces(&scene)?;
     check_camera_medium(&scene)?;
     check_null_scattering(&scene, ov)?;
