@@ -1331,13 +1331,23 @@ fn check_camera_off_surfaces(scene: &Scene) -> Result<(), KeyError> {
         let tol = -1e-6;
         if bary(a, b) >= tol && bary(b, c) >= tol && bary(c, a) >= tol {
             let mesh = g.mesh_of(prim);
+            // Far from the origin the rounding itself may be the cause
+            // (hostile round 22 F03: a camera 3.9 units from a box, at 1e7).
+            let far = super::lint::coordinate_rounding(scene)
+                .filter(|&(_, half, extent)| half > 1e-3 * extent)
+                .map_or(String::new(), |(far, half, _)| {
+                    format!(
+                        " (the coordinates reach {far:.3e}, where f32 rounds them by up to \
+                         {half:.2e}: move the scene toward the origin)"
+                    )
+                });
             return Err(KeyError::new(
                 "camera.from",
                 format!("[{}, {}, {}]", eye.x, eye.y, eye.z),
                 format!(
                     "the camera lies on a surface of {} (within the rounding of its \
                      coordinates): its rays would start inside the surface and see through it, \
-                     or miss the medium boundary it lies on; move the camera off the surface",
+                     or miss the medium boundary it lies on; move the camera off the surface{far}",
                     scene.surfaces[mesh as usize].name
                 ),
             ));

@@ -36,6 +36,9 @@ pub fn warnings(desc: &SceneDesc, scene: &Scene, ov: &super::Overrides) -> Vec<K
     zero_area_lamps(desc, scene, &mut out);
     unused_media(desc, &mut out);
     dense_media_at_coarse_surfaces(scene, &mut out);
+    if let Some(w) = coarse_coordinates(scene) {
+        out.push(w);
+    }
     if let Some(w) = camera_sees_nothing(scene) {
         out.push(w);
     }
@@ -308,6 +311,50 @@ fn dense_media_at_coarse_surfaces(scene: &Scene, out: &mut Vec<KeyError>) {
     }
 }
 
+/// Largest rounding of a coordinate, relative to the scene's extent, that
+/// goes without a warning ([`coarse_coordinates`]).
+const COORDINATE_ROUNDING_WARNING: f64 = 1e-3;
+
+/// The f32 rounding of the scene's coordinates against its size: the
+/// largest magnitude of a coordinate of the geometry and the camera, half
+/// the f32 spacing there (the most a vertex or a ray origin is moved by
+/// rounding) and the extent (the diagonal of their box). `None` without
+/// geometry.
+pub(super) fn coordinate_rounding(scene: &Scene) -> Option<(f64, f64, f64)> {
+    let (lo, hi) = scene.geometry.bounds()?;
+    let eye = scene.camera.position;
+    let (lo, hi) = (lo.min(eye).as_dvec3(), hi.max(eye).as_dvec3());
+    let far = lo.abs().max(hi.abs()).max_element();
+    let f = far as f32;
+    let half_spacing = if f.is_finite() {
+        f64::from(f32::from_bits(f.to_bits() + 1) - f) / 2.0
+    } else {
+        f64::INFINITY
+    };
+    Some((far, half_spacing, (hi - lo).length()))
+}
+
+/// A warning when the coordinates' f32 rounding moves vertices and ray
+/// origins by more than [`COORDINATE_ROUNDING_WARNING`] of the scene's
+/// extent (hostile round 22 F03: cornell moved 1e6 from the origin read 5%
+/// bright, 564 pixel channels off, without a word; a medium there was
+/// warned about).
+fn coarse_coordinates(scene: &Scene) -> Option<KeyError> {
+    let (far, half, extent) = coordinate_rounding(scene)?;
+    (extent > 0.0 && half > COORDINATE_ROUNDING_WARNING * extent).then(|| {
+        KeyError::new(
+            "meshes",
+            "",
+            format!(
+                "the scene's coordinates reach {far:.3e}, where f32 rounds a vertex, the camera \
+                 or a ray origin by up to {half:.2e}, {:.2}% of the scene's extent {extent:.3e}: \
+                 shapes, contacts and shadows move by that much; move the scene toward the origin",
+                100.0 * half / extent
+            ),
+        )
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use crate::scene::{Overrides, build};
@@ -322,6 +369,34 @@ mod tests {
         )
         .unwrap()
         .warnings
+    }
+
+    /// Hostile round 22 F03: a scene far from the origin, where f32 rounds
+    /// its coordinates by more than 0.1% of its size, is warned about (cornell
+    /// at 1e6 read 5% bright without a word); at 1e4 it is not.
+    #[test]
+    fn coordinates_rounded_coarsely_are_warned_about() {
+        let scene = |o: f64| {
+            format!(
+                "[render]\nwidth = 4\nheight = 4\n[camera]\nfrom = [{o}, {o}, {}]\n\
+                 at = [{o}, {o}, {o}]\n[materials.lamp]\ntype = \"emissive\"\nradiance = 1.0\n\
+                 [[meshes]]\nshape = {{ type = \"quad\", corner = [{}, {}, {o}], \
+                 u = [2.0, 0.0, 0.0], v = [0.0, 2.0, 0.0] }}\nmaterial = \"lamp\"\n",
+                o + 3.0,
+                o - 1.0,
+                o - 1.0,
+            )
+        };
+        let coarse = |o: f64| {
+            warnings(&scene(o))
+                .iter()
+                .any(|w| w.contains("move the scene toward the origin"))
+        };
+        assert!(!coarse(0.0));
+        assert!(!coarse(1e4));
+        assert!(coarse(1e6));
+        let w = warnings(&scene(1e6));
+        assert!(w.iter().any(|w| w.contains("reach 1.000e6")), "{w:?}");
     }
 
     /// Hostile round 10: emission on channels whose sigma_a is 0 emits
