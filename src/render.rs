@@ -299,6 +299,10 @@ pub fn summary(scene: &Scene, out: &RenderOutput) -> String {
     s
 }
 
+/// Medium mismatches per path at or below which [`counter_warnings`] reads
+/// them as rays grazing an edge rather than contradicting declarations.
+const RARE_MISMATCHES: f64 = 1e-5;
+
 /// The warnings a render's counters call for (paths abandoned between
 /// interfaces, medium-declaration contradictions, paths cut at the depth
 /// cap), one line each starting with `warning: `; shared by the summary and
@@ -314,14 +318,31 @@ pub fn counter_warnings(c: &crate::integrator::Counters) -> Vec<String> {
         ));
     }
     if c.medium_mismatches > 0 {
-        out.push(format!(
-            "warning: {} medium-interface crossings found the ray in a medium other than the one \
-             declared on the side it came from: the scene's interior/exterior declarations \
-             contradict each other (media boxes sharing a face? a nested boundary without its \
-             exterior? an orthographic camera plane across a boundary?), so the image is wrong \
-             where those rays go",
-            c.medium_mismatches
-        ));
+        // A ray grazing a boundary's edge can meet the two faces' crossings
+        // rounded into the wrong order: one in a million paths is that, not
+        // a modelling error (hostile round 22 F01: one crossing in 1.18 M
+        // paths through a single valid box read "the declarations
+        // contradict each other ... the image is wrong").
+        let rare = (c.medium_mismatches as f64) <= RARE_MISMATCHES * c.paths as f64;
+        out.push(if rare {
+            format!(
+                "warning: {} medium-interface crossings (of {} paths) found the ray in a medium \
+                 other than the one declared on the side it came from: at this rate most likely \
+                 rays grazing a boundary's edge, whose two faces' crossings rounded into the wrong \
+                 order (each such ray is off for its grazing chord only); many more would mean \
+                 interior/exterior declarations that contradict each other",
+                c.medium_mismatches, c.paths
+            )
+        } else {
+            format!(
+                "warning: {} medium-interface crossings (of {} paths) found the ray in a medium \
+                 other than the one declared on the side it came from: the scene's \
+                 interior/exterior declarations contradict each other (media boxes sharing a \
+                 face? a nested boundary without its exterior? an orthographic camera plane \
+                 across a boundary?), so the image is wrong where those rays go",
+                c.medium_mismatches, c.paths
+            )
+        });
     }
     if c.depth_capped_paths > 0 {
         out.push(format!("warning: {} paths were cut at the hard cap of {} scattering events (biased; an albedo-1 scene?)", c.depth_capped_paths, crate::integrator::volpath::MAX_PATH_DEPTH));
@@ -348,4 +369,35 @@ pub(crate) fn medium_line(name: &str, m: &MediumStats, paths: f64) -> String {
         ));
     }
     line
+}
+
+#[cfg(test)]
+mod tests {
+    use super::counter_warnings;
+    use crate::integrator::Counters;
+
+    /// Hostile round 22 F01: one mismatch in a million paths is a ray
+    /// grazing an edge, not contradicting declarations; many are.
+    #[test]
+    fn rare_medium_mismatches_are_read_as_grazing_rays() {
+        let warning = |mismatches: u64, paths: u64| {
+            let c = Counters {
+                paths,
+                medium_mismatches: mismatches,
+                ..Counters::default()
+            };
+            counter_warnings(&c).join("\n")
+        };
+        let rare = warning(1, 1_180_000);
+        assert!(
+            rare.contains("grazing") && !rare.contains("image is wrong"),
+            "{rare}"
+        );
+        let many = warning(500, 1_180_000);
+        assert!(
+            many.contains("contradict each other") && many.contains("image is wrong"),
+            "{many}"
+        );
+        assert!(warning(0, 1000).is_empty());
+    }
 }

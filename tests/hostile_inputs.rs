@@ -2062,7 +2062,8 @@ material = "lamp"
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
     assert!(
-        stderr.contains("medium-interface crossings found the ray in a medium other than"),
+        stderr.contains("found the ray in a medium other than")
+            && stderr.contains("declarations contradict each other"),
         "{stderr}"
     );
 }
