@@ -107,6 +107,20 @@ fn one_point(reference: &str) -> String {
         .replace("repeats = 2", "repeats = 1")
 }
 
+/// Writes a 16 x 16 reference file of value 0.1 and `spp` samples in every
+/// pixel, with header `meta` (its `spp` set to `spp`).
+fn write_flat_reference(path: &Path, spp: u32, meta: voltrace::output::RenderMetadata) {
+    let mut img = voltrace::film::Image::new(16, 16);
+    img.mean.fill([0.1; 3]);
+    img.samples.fill(spp);
+    voltrace::output::write_exr(
+        path,
+        &img,
+        &voltrace::output::RenderMetadata { spp, ..meta },
+    )
+    .unwrap();
+}
+
 fn dir(name: &str) -> PathBuf {
     let d = Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join("study")
@@ -448,21 +462,17 @@ fn a_reference_file_of_the_wrong_size_names_reference_file() {
     );
     // A crop of a larger render, of the study's size: another camera
     // window (hostile round 20: accepted without a word).
-    let mut crop = voltrace::film::Image::new(16, 16);
-    crop.mean.fill([0.1; 3]);
-    crop.samples.fill(64);
-    voltrace::output::write_exr(
+    write_flat_reference(
         &f.parent().unwrap().join("ref.exr"),
-        &crop,
-        &voltrace::output::RenderMetadata {
+        64,
+        voltrace::output::RenderMetadata {
             extra: vec![
                 ("crop".into(), "0,0,16,16".into()),
                 ("image_size".into(), "32,32".into()),
             ],
             ..voltrace::output::RenderMetadata::default()
         },
-    )
-    .unwrap();
+    );
     let e = run_quiet_err(&f, &f.parent().unwrap().join("out-crop"));
     assert!(
         e.contains("reference.file") && e.contains("window 0,0,16,16 of a 32x32 render"),
@@ -502,20 +512,15 @@ fn a_reference_file_with_a_budget_renders_seed_is_refused() {
         .replace("spp = [4, 16, 64]", "spp = [4, 16]");
     let f = setup("seedref", &text);
     let write_ref = |range: &str| {
-        let mut img = voltrace::film::Image::new(16, 16);
-        img.mean.fill([0.1; 3]);
-        img.samples.fill(1024);
-        voltrace::output::write_exr(
+        write_flat_reference(
             &f.parent().unwrap().join("ref.exr"),
-            &img,
-            &voltrace::output::RenderMetadata {
+            1024,
+            voltrace::output::RenderMetadata {
                 seed: 3,
-                spp: 1024,
                 extra: vec![("sample_range".into(), range.into())],
                 ..voltrace::output::RenderMetadata::default()
             },
-        )
-        .unwrap();
+        );
     };
     let options = RunOptions {
         out: Some(f.parent().unwrap().join("out")),
@@ -551,20 +556,15 @@ fn a_reference_file_of_another_depth_is_warned_about() {
     let f = setup("depthref", &text);
     let d = f.parent().unwrap().to_path_buf();
     let report = |depth: &str| {
-        let mut img = voltrace::film::Image::new(16, 16);
-        img.mean.fill([0.1; 3]);
-        img.samples.fill(64);
-        voltrace::output::write_exr(
+        write_flat_reference(
             &d.join("ref.exr"),
-            &img,
-            &voltrace::output::RenderMetadata {
+            64,
+            voltrace::output::RenderMetadata {
                 seed: 1000,
-                spp: 64,
                 extra: vec![("max_depth".into(), depth.into())],
                 ..voltrace::output::RenderMetadata::default()
             },
-        )
-        .unwrap();
+        );
         let out = d.join(format!("out-{depth}"));
         let r = run_quiet(&f, &out);
         std::fs::read_to_string(r.out.join("report.md")).unwrap()

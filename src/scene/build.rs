@@ -524,12 +524,9 @@ pub const MIN_EXTENT: f64 = 1e-18;
 
 /// Refuses geometry (with the camera) that spans less than [`MIN_EXTENT`].
 fn check_scene_extent(scene: &Scene) -> Result<(), KeyError> {
-    let Some((lo, hi)) = scene.geometry.bounds() else {
+    let Some((_, _, extent)) = super::lint::coordinate_rounding(scene) else {
         return Ok(());
     };
-    let eye = scene.camera.position;
-    let (lo, hi) = (lo.min(eye).as_dvec3(), hi.max(eye).as_dvec3());
-    let extent = (hi - lo).length();
     if extent < MIN_EXTENT {
         return Err(KeyError::new(
             "meshes",
